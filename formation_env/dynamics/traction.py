@@ -1,0 +1,62 @@
+"""Pacejka magic-formula traction and its slope (SPEC §2, paper B eq. 8).
+
+f(S) = D sin(C atan(B S + E (atan(B S) − B S)))  (+ Sv = 0)
+
+The same Python functions serve numpy arrays (called directly) and the compiled kernel (which
+compiles them for scalars): one formula, one source of truth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from formation_env.params import TractionParams
+
+
+def pacejka(slip, stiffness, shape, curvature, peak):
+    """Magic formula f(S) with B = stiffness, C = shape, E = curvature, D = peak (N)."""
+    bs = stiffness * slip
+    phi = bs + curvature * (np.arctan(bs) - bs)
+    return peak * np.sin(shape * np.arctan(phi))
+
+
+def pacejka_slope(slip, stiffness, shape, curvature, peak):
+    """dF/dS = D C cos(C atan Φ)/(1 + Φ²) · B [1 − E + E/(1 + B² S²)] (N per unit slip)."""
+    bs = stiffness * slip
+    phi = bs + curvature * (np.arctan(bs) - bs)
+    dphi = stiffness * (1.0 - curvature + curvature / (1.0 + bs * bs))
+    return peak * shape * np.cos(shape * np.arctan(phi)) / (1.0 + phi * phi) * dphi
+
+
+pacejka_compiled = njit(cache=True, inline="always")(pacejka)
+pacejka_slope_compiled = njit(cache=True, inline="always")(pacejka_slope)
+
+
+def magic_formula(slip: np.ndarray | float, shape: TractionParams, peak: np.ndarray | float):
+    """Traction force (N) at slip ratio or slip angle ``slip`` for peak force ``peak`` = D (N).
+
+    Arrays broadcast. ``shape`` supplies B, C, E.
+    """
+    return pacejka(
+        np.asarray(slip, dtype=float), shape.stiffness, shape.shape, shape.curvature, peak
+    )
+
+
+def magic_formula_slope(slip: np.ndarray | float, shape: TractionParams, peak: np.ndarray | float):
+    """dF/dS (N per unit slip) of :func:`magic_formula`; zero at the peak (S ≈ 0.18 for "dry")."""
+    return pacejka_slope(
+        np.asarray(slip, dtype=float), shape.stiffness, shape.shape, shape.curvature, peak
+    )
+
+
+def peak_slip(shape: TractionParams) -> float:
+    """The slip at which f peaks: C atan Φ = π/2, solved for S by bisection on Φ(S)."""
+    target = np.tan(np.pi / (2.0 * shape.shape)) if shape.shape > 1.0 else np.inf
+    low, high = 0.0, 10.0
+    for _ in range(200):
+        mid = 0.5 * (low + high)
+        bs = shape.stiffness * mid
+        phi = bs + shape.curvature * (np.arctan(bs) - bs)
+        low, high = (mid, high) if phi < target else (low, mid)
+    return 0.5 * (low + high)

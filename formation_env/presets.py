@@ -1,0 +1,106 @@
+"""Named scenarios: one per SPEC §6 reference experiment, plus the ``random`` training family."""
+
+from __future__ import annotations
+
+import math
+
+from formation_env.params import SimParams
+from formation_env.scenario import FollowerStart, Friction, Randomization, Scenario
+
+# Paper B: plant and controllers at 1 kHz, physics RK4 at 1 ms, T = 25 s, no broken-formation stop.
+_PAPER_B = dict(
+    sim=SimParams(physics_dt=1e-3, control_dt=1e-3),
+    path={"name": "l_shape", "corner": 10.0},
+    leader_speed=2.5,
+    leader_start=(0.0, 0.0, 0.0),
+    follower_start=(FollowerStart(x=-4.0, y=4.0), FollowerStart(x=-4.0, y=-4.0)),
+    parents=(0, 0),
+    desired_distance=(5.0, 5.0),
+    desired_bearing=(3 * math.pi / 4, -3 * math.pi / 4),
+    episode_length=25.0,
+    formation_broken_distance=None,
+    leader_policy="leader_io",
+)
+
+# Paper A: kinematic unicycles, 1 ms, T = 90 s, leader on the sinusoid from (3, 2, 0) under
+# Kanayama's law; initial conditions are (l0, ψ0) with θ_F(0) = θ_L(0); coincident desired
+# slots, so collision termination is off.
+_PAPER_A = dict(
+    plant="kinematic",
+    sim=SimParams(physics_dt=1e-3, control_dt=1e-3),
+    path={"name": "sinusoid", "x0": 3.0, "speed_x": 0.5},
+    leader_speed=0.0,
+    leader_start=(3.0, 2.0, 0.0),
+    parents=(0, 0, 0),
+    episode_length=90.0,
+    formation_broken_distance=None,
+    collision_radius=None,
+    leader_policy="kanayama",
+)
+
+
+def _presets() -> dict[str, Scenario]:
+    return {
+        "paper_b_no_slip": Scenario(name="paper_b_no_slip", plant="rigid", **_PAPER_B),
+        "paper_b_mu07": Scenario(
+            name="paper_b_mu07", plant="slip", friction=Friction(mu=0.7), **_PAPER_B
+        ),
+        "paper_b_mu03": Scenario(
+            name="paper_b_mu03", plant="slip", friction=Friction(mu=0.3), **_PAPER_B
+        ),
+        "paper_a_case1": Scenario(
+            name="paper_a_case1",
+            follower_start=tuple(
+                FollowerStart(l=l0, psi=psi0, heading=0.0, speed=0.0)
+                for l0, psi0 in ((5.0, 0.9), (3.1, 0.51), (1.5, 0.7))
+            ),
+            desired_distance=(3.0, 3.0, 3.0),
+            desired_bearing=(0.5, 0.5, 0.5),
+            **_PAPER_A,
+        ),
+        "paper_a_case2": Scenario(
+            name="paper_a_case2",
+            follower_start=(FollowerStart(l=1.5, psi=0.7, heading=0.0, speed=0.0),) * 3,
+            desired_distance=(3.0, 4.0, 5.0),
+            desired_bearing=(0.5, 0.6, 0.9),
+            **_PAPER_A,
+        ),
+        "random": Scenario(
+            name="random",
+            plant="slip",
+            sim=SimParams(physics_dt=1e-3, control_dt=0.02),
+            friction=Friction(mu=0.5),
+            randomization=Randomization(
+                mu_range=(0.25, 0.8),
+                leader_speed_range=(1.0, 2.5),
+                mass_scale=0.1,
+                position_noise=0.5,
+                heading_noise=0.1,
+            ),
+        ),
+    }
+
+
+DESCRIPTIONS = {
+    "paper_b_no_slip": "paper B example 1 (B1): no-slip dynamic WMRs on the L-shape, V formation",
+    "paper_b_mu07": "paper B example 2 (B2): wheel slip, mu = 0.7",
+    "paper_b_mu03": "paper B examples 3-4 (B3, B4): wheel slip, mu = 0.3",
+    "paper_a_case1": "paper A case 1 (A1, A3): 3 kinematic followers, distinct starts, one slot",
+    "paper_a_case2": "paper A case 2 (A2): 3 kinematic followers, one start, distinct slots",
+    "random": "training family: slip plant, mu, leader speed, masses and starts randomised",
+}
+
+
+def available() -> dict[str, str]:
+    """Preset name → one-line description."""
+    return dict(DESCRIPTIONS)
+
+
+def get(name: str) -> Scenario:
+    """The preset called ``name``; a path to a .yaml/.yml/.json file loads that scenario."""
+    presets = _presets()
+    if name in presets:
+        return presets[name]
+    if name.endswith((".yaml", ".yml", ".json")):
+        return Scenario.load(name)
+    raise ValueError(f"unknown scenario {name!r}; valid presets: {sorted(presets)}")

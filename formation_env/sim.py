@@ -1,0 +1,290 @@
+"""BatchSim: a batch of formations advanced together by the compiled kernel.
+
+State arrays are shaped (batch, robot, field), robot 0 the leader. ``step`` validates the
+actions, samples μ under each robot, and makes ONE compiled call for all robots of all
+formations through all physics substeps of the control step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from formation_env import geometry
+from formation_env.dynamics import kernel
+from formation_env.dynamics.quantities import (
+    Kinematics,
+    kinematics,
+    look_ahead_offset,
+    rolling_state,
+)
+from formation_env.params import INERTIA, MASS, WHEEL_INERTIA, pack
+from formation_env.scenario import Scenario
+
+
+class BatchSim:
+    """``batch_size`` copies of ``scenario``'s formation, stepped in lock-step.
+
+    Attributes (read-only by convention; the arrays are live views):
+        state: (B, R, n) plant states (n = 3 kinematic, 5 rigid, 8 slip), SI units.
+        time: (B,) seconds since each formation's reset.
+        steps: (B,) control steps since each formation's reset.
+        diverged: (B,) True once a formation's state turned non-finite or absurd; its state is
+            then frozen at the last healthy value until reset.
+        mu: (B, R) friction coefficient under each robot, held over the current control step.
+        params: (B, R, NUM_PARAMS) packed robot parameters (see :func:`formation_env.params.pack`).
+        last_action: (B, R, 2) the actions of the last step, after clipping.
+        applied_torque: (B, R, 2) wheel torques averaged over the last control step, N·m.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        batch_size: int = 1,
+        seed: int | None = None,
+        action_types: str | Sequence[str] | None = None,
+    ) -> None:
+        if not isinstance(batch_size, int | np.integer) or not 1 <= batch_size <= 10_000_000:
+            raise ValueError(f"BatchSim.batch_size = {batch_size!r} is outside [1, 10000000]")
+        self.scenario = scenario
+        self.batch_size = int(batch_size)
+        self.num_robots = scenario.num_robots
+        self.plant = scenario.plant
+        self._plant_code = kernel.PLANTS[scenario.plant]
+        self._size = kernel.STATE_SIZE[self._plant_code]
+        self._modes = self._parse_action_types(action_types)
+        shape = (self.batch_size, self.num_robots)
+        self._full_state = np.zeros((*shape, kernel.STATE_WIDTH))
+        self._integrals = np.zeros((*shape, 2))
+        self.applied_torque = np.zeros((*shape, 2))
+        self.last_action = np.zeros((*shape, 2))
+        self.time = np.zeros(self.batch_size)
+        self.steps = np.zeros(self.batch_size, dtype=np.int64)
+        self.diverged = np.zeros(self.batch_size, dtype=bool)
+        self.params = np.tile(
+            pack(scenario.robot, scenario.traction, scenario.inner_loop), (*shape, 1)
+        )
+        self.base_mu = np.full(self.batch_size, scenario.friction.mu)
+        self.leader_speed = np.full(self.batch_size, scenario.leader_speed)
+        self.mu = np.full(shape, scenario.friction.mu)
+        self._mu_varies = bool(scenario.friction.patches)
+        self._step_function = (
+            kernel.control_step_parallel
+            if self.batch_size >= kernel.PARALLEL_MIN_BATCH
+            else kernel.control_step_serial
+        )
+        self._parents = np.asarray((-1, *scenario.parents))
+        self.rng = np.random.default_rng(seed)
+        self.reset()
+
+    # --- configuration --------------------------------------------------------------------
+    def _parse_action_types(self, action_types: str | Sequence[str] | None) -> np.ndarray:
+        default = "unicycle" if self.plant == "kinematic" else "torque"
+        names = action_types if action_types is not None else default
+        if isinstance(names, str):
+            names = [names] * self.num_robots
+        names = list(names)
+        if len(names) != self.num_robots:
+            raise ValueError(
+                f"BatchSim.action_types has {len(names)} entries; expected {self.num_robots} "
+                "(one per robot, leader first) or a single name"
+            )
+        for name in names:
+            if name not in kernel.ACTION_TYPES:
+                raise ValueError(
+                    f"BatchSim.action_types: {name!r} is not one of {list(kernel.ACTION_TYPES)}"
+                )
+            if self.plant == "kinematic" and name == "torque":
+                raise ValueError(
+                    "BatchSim.action_types: 'torque' needs a dynamic plant; the kinematic "
+                    "unicycle takes only 'unicycle' commands"
+                )
+        return np.array([kernel.ACTION_TYPES[n] for n in names], dtype=np.int64)
+
+    @property
+    def action_types(self) -> tuple[str, ...]:
+        names = {v: k for k, v in kernel.ACTION_TYPES.items()}
+        return tuple(names[int(m)] for m in self._modes)
+
+    @property
+    def state(self) -> np.ndarray:
+        """(B, R, n) view of the plant states."""
+        return self._full_state[..., : self._size]
+
+    # --- reset ----------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, mask: np.ndarray | None = None) -> None:
+        """Reset every formation, or those where ``mask`` (B,) is True. ``seed`` reseeds the
+        simulator's generator first (the whole batch's draws then follow from it)."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        if mask is None:
+            index = np.arange(self.batch_size)
+        else:
+            mask = np.asarray(mask, dtype=bool)
+            if mask.shape != (self.batch_size,):
+                raise ValueError(f"BatchSim.reset: mask shape {mask.shape} != ({self.batch_size},)")
+            index = np.flatnonzero(mask)
+        if index.size == 0:
+            return
+        self._randomize(index)
+        self._full_state[index] = 0.0
+        self._full_state[index, :, : self._size] = self._initial_states(index)
+        self._integrals[index] = 0.0
+        self.applied_torque[index] = 0.0
+        self.last_action[index] = 0.0
+        self.time[index] = 0.0
+        self.steps[index] = 0
+        self.diverged[index] = False
+        self._update_mu(index)
+
+    def _randomize(self, index: np.ndarray) -> None:
+        s = self.scenario
+        nominal = pack(s.robot, s.traction, s.inner_loop)
+        self.params[index] = nominal
+        self.base_mu[index] = s.friction.mu
+        self.leader_speed[index] = s.leader_speed
+        rand = s.randomization
+        if rand is None:
+            return
+        n = index.size
+        if rand.mu_range is not None:
+            self.base_mu[index] = self.rng.uniform(*rand.mu_range, size=n)
+        if rand.leader_speed_range is not None:
+            self.leader_speed[index] = self.rng.uniform(*rand.leader_speed_range, size=n)
+        if rand.mass_scale is not None:
+            scale = self.rng.uniform(1 - rand.mass_scale, 1 + rand.mass_scale, (n, self.num_robots))
+            for field in (MASS, INERTIA, WHEEL_INERTIA):
+                self.params[index, :, field] = nominal[field] * scale
+
+    def _initial_states(self, index: np.ndarray) -> np.ndarray:
+        """(n_reset, R, n) initial states: the leader at its start pose, each follower at its pose
+        or at its (l, ψ) from its direct leader's look-ahead point, all rolling straight."""
+        s = self.scenario
+        n = index.size
+        poses = np.zeros((n, self.num_robots, 3))
+        speeds = np.zeros((n, self.num_robots))
+        poses[:, 0] = s.leader_start
+        speeds[:, 0] = self.leader_speed[index]
+        L = s.robot.look_ahead
+        rand = s.randomization
+        for j, start in enumerate(s.follower_start, start=1):
+            heading = start.heading
+            if start.l is not None:
+                parent = poses[:, s.parents[j - 1]]
+                parent_point = parent[:, :2] + L * np.stack(
+                    [np.cos(parent[:, 2]), np.sin(parent[:, 2])], axis=-1
+                )
+                bearing = parent[:, 2] + start.psi
+                point = parent_point + start.l * np.stack([np.cos(bearing), np.sin(bearing)], -1)
+                xy = point - L * np.array([np.cos(heading), np.sin(heading)])
+            else:
+                xy = np.broadcast_to([start.x, start.y], (n, 2))
+            poses[:, j, :2] = xy
+            poses[:, j, 2] = heading
+            speeds[:, j] = self.leader_speed[index] if start.speed is None else start.speed
+        if rand is not None and (rand.position_noise > 0 or rand.heading_noise > 0):
+            poses[:, 1:, :2] += self.rng.normal(0.0, rand.position_noise, (n, s.num_followers, 2))
+            poses[:, 1:, 2] += self.rng.normal(0.0, rand.heading_noise, (n, s.num_followers))
+        return rolling_state(
+            poses[..., 0], poses[..., 1], poses[..., 2], speeds, self.plant, s.robot
+        )
+
+    # --- stepping -------------------------------------------------------------------------
+    def _update_mu(self, index: np.ndarray | None = None) -> None:
+        if index is None:
+            if not self._mu_varies:
+                return
+            index = np.arange(self.batch_size)
+        points = self._full_state[index, :, :2]
+        self.mu[index] = self.scenario.friction.at(points, self.base_mu[index, None])
+
+    def step(self, actions: np.ndarray) -> None:
+        """Advance every formation by one control step.
+
+        ``actions`` (B, R, 2), leader first: wheel torques (τ_right, τ_left) in N·m for robots
+        whose action type is "torque", unicycle commands (v m/s, ω rad/s) for "unicycle".
+        Finite values out of range are clipped (|τ| ≤ τ_max, |v| ≤ v_max, |ω| ≤ ω_max);
+        NaN/inf raise ``ValueError`` before any state changes.
+        """
+        actions = np.asarray(actions, dtype=float)
+        if actions.shape != (self.batch_size, self.num_robots, 2):
+            raise ValueError(
+                f"BatchSim.step: actions shape {actions.shape} != "
+                f"({self.batch_size}, {self.num_robots}, 2)"
+            )
+        if not np.isfinite(actions).all():
+            b, r = np.argwhere(~np.isfinite(actions).all(axis=-1))[0]
+            raise ValueError(
+                f"BatchSim.step: non-finite action for formation {b}, robot {r}: {actions[b, r]}"
+            )
+        self._update_mu()
+        sim = self.scenario.sim
+        self._step_function(
+            self._plant_code,
+            self._full_state,
+            actions,
+            self._modes,
+            self._integrals,
+            self.applied_torque,
+            self.params,
+            self.mu,
+            sim.physics_dt if self._plant_code != kernel.KINEMATIC else sim.control_dt,
+            sim.substeps if self._plant_code != kernel.KINEMATIC else 1,
+            sim.integrator == "rk4",
+            sim.divergence_position,
+            sim.divergence_speed,
+            self.diverged,
+        )
+        self._record_action(actions)
+        self.time += sim.control_dt
+        self.steps += 1
+
+    def _record_action(self, actions: np.ndarray) -> None:
+        robot = self.scenario.robot
+        is_torque = self._modes == kernel.TORQUE
+        bounds = np.where(
+            is_torque[:, None],
+            robot.torque_max,
+            np.array([robot.speed_max, robot.turn_rate_max])[None, :],
+        )
+        np.clip(actions, -bounds, bounds, out=self.last_action)
+
+    # --- derived quantities ---------------------------------------------------------------
+    def kinematics(self) -> Kinematics:
+        """Planar motion of every robot, arrays (B, R[, 2])."""
+        command = self.last_action if self.plant == "kinematic" else None
+        return kinematics(self.state, self.plant, self.scenario.robot, command)
+
+    def look_ahead_points(self) -> np.ndarray:
+        """(B, R, 2) look-ahead points P_j (L ahead of Pc, or of P0 for the kinematic plant)."""
+        state = self.state
+        L = self.scenario.robot.look_ahead
+        return geometry.look_ahead_points(state[..., 0], state[..., 1], state[..., 2], L)
+
+    def formation_errors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(l, ψ, γ) of every follower with respect to its direct leader, each (B, F)."""
+        return geometry.formation_l_psi_gamma(
+            self.look_ahead_points(), self.state[..., 2], self._parents
+        )
+
+    def desired_points(self) -> np.ndarray:
+        """(B, R, 2) the desired formation from the leader pose and the (l_d, ψ_d) tree."""
+        points = self.look_ahead_points()
+        s = self.scenario
+        return geometry.desired_formation(
+            points[:, 0],
+            self.state[..., 2],
+            self._parents,
+            np.asarray(s.desired_distance),
+            np.asarray(s.desired_bearing),
+        )
+
+    def shape_distortion(self) -> np.ndarray:
+        """(B,) size-and-shape Procrustes distance d_P between actual and desired formation, m."""
+        return geometry.procrustes_distance(self.look_ahead_points(), self.desired_points())
+
+    @property
+    def look_ahead_offset(self) -> float:
+        """Distance of the look-ahead point from P0 (L, or L + d on the dynamic plants)."""
+        return look_ahead_offset(self.plant, self.scenario.robot)
