@@ -5,10 +5,18 @@ State array (batch, robot, 8): the plant's fields first (kinematic 3, rigid 5, s
 unused. Actions (batch, robot, 2) are either wheel torques (N·m) or unicycle commands (v, ω),
 per robot (``modes``); commands on the dynamic plants go through the wheel-speed PI loop, run at
 the physics rate with the torque held over each substep (a 1 kHz digital motor controller).
+
+Layout (why it is fast): robots are flattened into lanes and processed in chunks of ``LANES``.
+Each chunk copies its robots into one 1-D work buffer, row ``k`` of the buffer holding field
+``k`` of every lane (structure of arrays), integrates all substeps there, and copies back. Every
+access is ``work[ROW * LANES + lane]`` with compile-time rows, so LLVM can prove the rows never
+overlap and vectorises the lane loops (the RHS, with the branch-free fast_math functions, runs
+4 lanes per instruction). Chunks run in parallel threads for large batches.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit, prange
 
 from formation_env.dynamics.kinematic import exact_step_compiled
@@ -20,6 +28,7 @@ from formation_env.params import (
     HALF_AXLE,
     INERTIA,
     MASS,
+    NUM_PARAMS,
     PI_KI,
     PI_KP,
     SHAPE,
@@ -39,133 +48,183 @@ TORQUE, UNICYCLE = 0, 1
 ACTION_TYPES = {"torque": TORQUE, "unicycle": UNICYCLE}
 STATE_WIDTH = 8
 
+LANES = 64
+"""Robots per chunk (a compile-time constant: it makes the buffer offsets constant)."""
+SIMD_ROUND = 4
+"""Lane loops run over the active lanes rounded up to this, so a small batch still vectorises."""
+PARALLEL_MIN_BATCH = 32
+"""Below this batch size the thread start-up costs more than it saves: run serially."""
+
+# Rows of the work buffer (each LANES wide). Both dynamic plants use the slip plant's rows: the
+# rigid state (xc, yc, φ, ω1, ω2) sits in rows 0, 1, 2, 6, 7 (rows 3-5 unused), so the wheel
+# speeds are always rows 6 and 7.
+_X = 0  # state, 8 rows
+_T = 8  # RK stage input, 8 rows
+_K = 16  # RK accumulator, 8 rows
+_TAU1, _TAU2 = 24, 25  # wheel torques held over the substep
+_I1, _I2 = 26, 27  # PI integrals
+_A0, _A1 = 28, 29  # the action
+_MODE = 30  # TORQUE or UNICYCLE, as a float
+_MU = 31
+_SUM1, _SUM2 = 32, 33  # torque sums over the control step
+_P = 34  # NUM_PARAMS parameter rows
+_ROWS = _P + NUM_PARAMS
+
+
+@njit(cache=True, inline="always")
+def _at(row, lane):
+    return row * LANES + lane
+
 
 @njit(cache=True, inline="always")
 def _clip(value, bound):
     return min(max(value, -bound), bound)
 
 
-@njit(cache=True, inline="always")
-def _wheel_torques(mode, a0, a1, w1, w2, integral1, integral2, p, dt):
-    """(τ1, τ2, integral1, integral2): the action itself, or the PI loop's output for (v, ω)."""
-    tau_max = p[TORQUE_MAX]
-    if mode == TORQUE:
-        return _clip(a0, tau_max), _clip(a1, tau_max), integral1, integral2
-    v = _clip(a0, p[SPEED_MAX])
-    omega = _clip(a1, p[TURN_RATE_MAX])
-    radius, half_axle = p[WHEEL_RADIUS], p[HALF_AXLE]
-    error1 = (v + half_axle * omega) / radius - w1
-    error2 = (v - half_axle * omega) / radius - w2
-    kp, ki = p[PI_KP], p[PI_KI]
-    # Anti-windup: the integral term alone never exceeds the torque bound.
-    integral1 = _clip(integral1 + error1 * dt, tau_max / ki) if ki > 0 else 0.0
-    integral2 = _clip(integral2 + error2 * dt, tau_max / ki) if ki > 0 else 0.0
-    tau1 = _clip(kp * error1 + ki * integral1, tau_max)
-    tau2 = _clip(kp * error2 + ki * integral2, tau_max)
-    return tau1, tau2, integral1, integral2
+@njit(cache=True, error_model="numpy")
+def _torques(work, lanes, dt):
+    """Wheel torques for the substep: the action clipped, or the PI loop's output for (v, ω).
+    Anti-windup: the integral term alone never exceeds the torque bound."""
+    for i in range(min(lanes, LANES)):
+        tau_max = work[_at(_P + TORQUE_MAX, i)]
+        radius, half_axle = work[_at(_P + WHEEL_RADIUS, i)], work[_at(_P + HALF_AXLE, i)]
+        kp, ki = work[_at(_P + PI_KP, i)], work[_at(_P + PI_KI, i)]
+        v = _clip(work[_at(_A0, i)], work[_at(_P + SPEED_MAX, i)])
+        omega = _clip(work[_at(_A1, i)], work[_at(_P + TURN_RATE_MAX, i)])
+        w1 = work[_at(_X + 6, i)]
+        w2 = work[_at(_X + 7, i)]
+        error1 = (v + half_axle * omega) / radius - w1
+        error2 = (v - half_axle * omega) / radius - w2
+        windup = tau_max / ki if ki > 0.0 else 0.0
+        integral1 = _clip(work[_at(_I1, i)] + error1 * dt, windup)
+        integral2 = _clip(work[_at(_I2, i)] + error2 * dt, windup)
+        unicycle = work[_at(_MODE, i)] == UNICYCLE
+        tau1 = _clip(kp * error1 + ki * integral1 if unicycle else work[_at(_A0, i)], tau_max)
+        tau2 = _clip(kp * error2 + ki * integral2 if unicycle else work[_at(_A1, i)], tau_max)
+        work[_at(_I1, i)] = integral1 if unicycle else 0.0
+        work[_at(_I2, i)] = integral2 if unicycle else 0.0
+        work[_at(_TAU1, i)] = tau1
+        work[_at(_TAU2, i)] = tau2
+        work[_at(_SUM1, i)] += tau1
+        work[_at(_SUM2, i)] += tau2
+
+
+def _make_integrator(rhs_at):
+    """The substep loop for one plant, over ``rhs_at(work, src, i)`` → the 8 derivatives at lane
+    ``i`` of the state stored from row ``src``. Every stage is its own lane loop with constant
+    rows (no branch inside), which is what lets LLVM vectorise it."""
+
+    def make_stage(src, final):
+        @njit(cache=True, error_model="numpy")
+        def stage(work, lanes, keep, weight, step):
+            # not final: K = keep·K + weight·d, T = X + step·d;  final: X = X + step·(K + d)
+            # (the min() bounds the trip count by LANES: LLVM then proves the rows disjoint)
+            for i in range(min(lanes, LANES)):
+                d = rhs_at(work, src, i)
+                for j in range(8):
+                    x, k = work[_at(_X + j, i)], work[_at(_K + j, i)]
+                    if final:
+                        work[_at(_X + j, i)] = x + step * (k + d[j])
+                    else:
+                        work[_at(_K + j, i)] = keep * k + weight * d[j]
+                        work[_at(_T + j, i)] = x + step * d[j]
+
+        return stage
+
+    from_state, from_stage = make_stage(_X, False), make_stage(_T, False)
+    final_from_stage, final_from_state = make_stage(_T, True), make_stage(_X, True)
+
+    @njit(cache=True, error_model="numpy")
+    def integrate(work, lanes, dt, substeps, rk4):
+        for _ in range(substeps):
+            _torques(work, lanes, dt)
+            if rk4:
+                from_state(work, lanes, 0.0, 1.0, 0.5 * dt)
+                from_stage(work, lanes, 1.0, 2.0, 0.5 * dt)
+                from_stage(work, lanes, 1.0, 2.0, dt)
+                final_from_stage(work, lanes, 0.0, 0.0, dt / 6.0)
+            else:  # explicit Euler, K kept at zero: X = X + dt·f(X)
+                final_from_state(work, lanes, 0.0, 0.0, dt)
+
+    return integrate
 
 
 @njit(cache=True, inline="always")
-def _rigid_derivative(s, tau1, tau2, p):
-    return rigid_rhs_compiled(
-        s[2], s[3], s[4], tau1, tau2, p[MASS], p[INERTIA], p[WHEEL_INERTIA], p[WHEEL_RADIUS],
-        p[HALF_AXLE], p[COM_OFFSET],
-    )  # fmt: skip
-
-
-@njit(cache=True, inline="always")
-def _slip_derivative(s, tau1, tau2, p, mu):
+def _slip_at(work, src, i):
+    p = _P
     return slip_rhs_compiled(
-        s[2], s[3], s[4], s[5], s[6], s[7], tau1, tau2, p[MASS], p[INERTIA], p[WHEEL_INERTIA],
-        p[WHEEL_RADIUS], p[HALF_AXLE], p[COM_OFFSET], p[STIFFNESS], p[SHAPE], p[CURVATURE],
-        p[VELOCITY_EPSILON], mu,
+        work[_at(src + 2, i)], work[_at(src + 3, i)], work[_at(src + 4, i)],
+        work[_at(src + 5, i)], work[_at(src + 6, i)], work[_at(src + 7, i)],
+        work[_at(_TAU1, i)], work[_at(_TAU2, i)],
+        work[_at(p + MASS, i)], work[_at(p + INERTIA, i)], work[_at(p + WHEEL_INERTIA, i)],
+        work[_at(p + WHEEL_RADIUS, i)], work[_at(p + HALF_AXLE, i)], work[_at(p + COM_OFFSET, i)],
+        work[_at(p + STIFFNESS, i)], work[_at(p + SHAPE, i)], work[_at(p + CURVATURE, i)],
+        work[_at(p + VELOCITY_EPSILON, i)], work[_at(_MU, i)],
     )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def _axpy5(s, k, h):
-    return (s[0] + h * k[0], s[1] + h * k[1], s[2] + h * k[2], s[3] + h * k[3], s[4] + h * k[4])
-
-
-@njit(cache=True, inline="always")
-def _axpy8(s, k, h):
-    return (
-        s[0] + h * k[0], s[1] + h * k[1], s[2] + h * k[2], s[3] + h * k[3],
-        s[4] + h * k[4], s[5] + h * k[5], s[6] + h * k[6], s[7] + h * k[7],
+def _rigid_at(work, src, i):
+    p = _P
+    x_dot, y_dot, phi_dot, w1_dot, w2_dot = rigid_rhs_compiled(
+        work[_at(src + 2, i)], work[_at(src + 6, i)], work[_at(src + 7, i)],
+        work[_at(_TAU1, i)], work[_at(_TAU2, i)],
+        work[_at(p + MASS, i)], work[_at(p + INERTIA, i)], work[_at(p + WHEEL_INERTIA, i)],
+        work[_at(p + WHEEL_RADIUS, i)], work[_at(p + HALF_AXLE, i)], work[_at(p + COM_OFFSET, i)],
     )  # fmt: skip
+    return x_dot, y_dot, phi_dot, 0.0, 0.0, 0.0, w1_dot, w2_dot
+
+
+_integrate_slip = _make_integrator(_slip_at)
+_integrate_rigid = _make_integrator(_rigid_at)
 
 
 @njit(cache=True, inline="always")
-def _rigid_substep(s, tau1, tau2, p, dt, rk4):
-    k1 = _rigid_derivative(s, tau1, tau2, p)
-    if not rk4:
-        return _axpy5(s, k1, dt)
-    k2 = _rigid_derivative(_axpy5(s, k1, 0.5 * dt), tau1, tau2, p)
-    k3 = _rigid_derivative(_axpy5(s, k2, 0.5 * dt), tau1, tau2, p)
-    k4 = _rigid_derivative(_axpy5(s, k3, dt), tau1, tau2, p)
-    h = dt / 6.0
-    return (
-        s[0] + h * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-        s[1] + h * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        s[2] + h * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-        s[3] + h * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-        s[4] + h * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
-    )
+def _state_row(plant, field):
+    """Work-buffer row of state field ``field`` (rigid fields 3, 4 → rows 6, 7)."""
+    return field + 3 if plant == RIGID and field >= 3 else field
 
 
-@njit(cache=True, inline="always")
-def _slip_substep(s, tau1, tau2, p, mu, dt, rk4):
-    k1 = _slip_derivative(s, tau1, tau2, p, mu)
-    if not rk4:
-        return _axpy8(s, k1, dt)
-    k2 = _slip_derivative(_axpy8(s, k1, 0.5 * dt), tau1, tau2, p, mu)
-    k3 = _slip_derivative(_axpy8(s, k2, 0.5 * dt), tau1, tau2, p, mu)
-    k4 = _slip_derivative(_axpy8(s, k3, dt), tau1, tau2, p, mu)
-    h = dt / 6.0
-    return (
-        s[0] + h * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-        s[1] + h * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-        s[2] + h * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-        s[3] + h * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-        s[4] + h * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
-        s[5] + h * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
-        s[6] + h * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
-        s[7] + h * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]),
-    )
-
-
-@njit(cache=True, inline="always")
-def _advance_robot(plant, st, act, integ, torque_out, p, mu, mode, dt, substeps, rk4):
-    """Advance one robot's row ``st`` in place through one control step."""
-    a0, a1 = act[0], act[1]
-    if plant == KINEMATIC:
-        v = _clip(a0, p[SPEED_MAX])
-        omega = _clip(a1, p[TURN_RATE_MAX])
-        st[0], st[1], st[2] = exact_step_compiled(st[0], st[1], st[2], v, omega, dt * substeps)
-        torque_out[0], torque_out[1] = 0.0, 0.0
-        return
-    i1, i2 = integ[0], integ[1]
-    sum1, sum2 = 0.0, 0.0
-    if plant == RIGID:
-        s5 = (st[0], st[1], st[2], st[3], st[4])
-        for _ in range(substeps):
-            tau1, tau2, i1, i2 = _wheel_torques(mode, a0, a1, s5[3], s5[4], i1, i2, p, dt)
-            s5 = _rigid_substep(s5, tau1, tau2, p, dt, rk4)
-            sum1 += tau1
-            sum2 += tau2
-        for i in range(5):
-            st[i] = s5[i]
+@njit(cache=True, error_model="numpy")
+def _advance_chunk(plant, first, count, state, actions, modes, integrals, torque, params, mu,
+                   dt, substeps, rk4):  # fmt: skip
+    """Lanes ``first .. first+count`` (robots flattened over the batch) through one control step."""
+    robots = state.shape[1]
+    size = 8 if plant == SLIP else 5
+    lanes = min(LANES, (count + SIMD_ROUND - 1) // SIMD_ROUND * SIMD_ROUND)
+    work = np.zeros(_ROWS * LANES)
+    for i in range(lanes):
+        g = first + min(i, count - 1)  # padding lanes repeat the last robot (always finite)
+        b, r = g // robots, g % robots
+        for f in range(size):
+            work[_at(_X + _state_row(plant, f), i)] = state[b, r, f]
+        work[_at(_I1, i)], work[_at(_I2, i)] = integrals[b, r, 0], integrals[b, r, 1]
+        work[_at(_A0, i)], work[_at(_A1, i)] = actions[b, r, 0], actions[b, r, 1]
+        work[_at(_MODE, i)] = modes[r]
+        work[_at(_MU, i)] = mu[b, r]
+        for k in range(NUM_PARAMS):
+            work[_at(_P + k, i)] = params[b, r, k]
+    if plant == SLIP:
+        _integrate_slip(work, lanes, dt, substeps, rk4)
     else:
-        s8 = (st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7])
-        for _ in range(substeps):
-            tau1, tau2, i1, i2 = _wheel_torques(mode, a0, a1, s8[6], s8[7], i1, i2, p, dt)
-            s8 = _slip_substep(s8, tau1, tau2, p, mu, dt, rk4)
-            sum1 += tau1
-            sum2 += tau2
-        for i in range(8):
-            st[i] = s8[i]
-    integ[0], integ[1] = i1, i2
-    torque_out[0], torque_out[1] = sum1 / substeps, sum2 / substeps
+        _integrate_rigid(work, lanes, dt, substeps, rk4)
+    for i in range(count):
+        g = first + i
+        b, r = g // robots, g % robots
+        for f in range(size):
+            state[b, r, f] = work[_at(_X + _state_row(plant, f), i)]
+        integrals[b, r, 0], integrals[b, r, 1] = work[_at(_I1, i)], work[_at(_I2, i)]
+        torque[b, r, 0] = work[_at(_SUM1, i)] / substeps
+        torque[b, r, 1] = work[_at(_SUM2, i)] / substeps
+
+
+@njit(cache=True, inline="always")
+def _advance_kinematic(state, actions, params, b, r, dt):
+    p = params[b, r]
+    v = _clip(actions[b, r, 0], p[SPEED_MAX])
+    omega = _clip(actions[b, r, 1], p[TURN_RATE_MAX])
+    st = state[b, r]
+    st[0], st[1], st[2] = exact_step_compiled(st[0], st[1], st[2], v, omega, dt)
 
 
 @njit(cache=True, inline="always")
@@ -186,27 +245,32 @@ def _control_step(
 ):  # fmt: skip
     """One control step for the whole batch, in place. A formation whose state turns non-finite
     or absurd is restored to its state at the start of the step and flagged in ``diverged``;
-    flagged formations are frozen (not integrated) until reset."""
+    flagged formations are frozen (not integrated) until reset. ``dt`` is the physics substep
+    (the whole control step for the kinematic plant, with ``substeps`` = 1)."""
     batch, robots = state.shape[0], state.shape[1]
-    for b in prange(batch):
-        if diverged[b]:
-            continue
-        start = state[b].copy()
-        start_integrals = integrals[b].copy()
-        healthy = True
-        for r in range(robots):
-            _advance_robot(
-                plant, state[b, r], actions[b, r], integrals[b, r], applied_torque[b, r],
-                params[b, r], mu[b, r], modes[r], dt, substeps, rk4,
+    start_state = state.copy()
+    start_integrals = integrals.copy()
+    if plant == KINEMATIC:
+        for g in prange(batch * robots):
+            _advance_kinematic(state, actions, params, g // robots, g % robots, dt * substeps)
+    else:
+        total = batch * robots
+        chunks = (total + LANES - 1) // LANES
+        for c in prange(chunks):
+            first = c * LANES
+            _advance_chunk(
+                plant, first, min(LANES, total - first), state, actions, modes, integrals,
+                applied_torque, params, mu, dt, substeps, rk4,
             )  # fmt: skip
+    for b in prange(batch):
+        healthy = not diverged[b]
+        for r in range(robots):
             healthy = healthy and _healthy(plant, state[b, r], limit_position, limit_speed)
-        if not healthy:
-            state[b] = start
-            integrals[b] = start_integrals
+        if not healthy:  # frozen or newly diverged: back to the start of the step
+            state[b] = start_state[b]
+            integrals[b] = start_integrals[b]
             diverged[b] = True
 
 
-control_step_serial = njit(cache=True)(_control_step)
-control_step_parallel = njit(cache=True, parallel=True)(_control_step)
-PARALLEL_MIN_BATCH = 32
-"""Below this batch size the thread start-up costs more than it saves: run serially."""
+control_step_serial = njit(cache=True, error_model="numpy")(_control_step)
+control_step_parallel = njit(cache=True, error_model="numpy", parallel=True)(_control_step)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from formation_env.dynamics.fast_math import fast_atan, fast_sincos
 from formation_env.dynamics.traction import pacejka, pacejka_compiled
 from formation_env.params import GRAVITY, RobotParams, TractionParams
 
@@ -19,21 +20,23 @@ STATE_FIELDS = (
 )  # fmt: skip
 
 
-def _make_rhs(magic):
+def _make_rhs(magic, sincos, slip_angle_of):
+    """The slip RHS written once over the given primitives (numpy's, or the kernel's)."""
+
     def slip_rhs(
         phi, vx, vy, phi_dot, w1, w2, tau1, tau2,
         mass, inertia, wheel_inertia, radius, half_axle, offset,
         stiffness, shape, curvature, v_eps, mu,
     ):  # fmt: skip
         """The 8 state derivatives; scalars (compiled) or arrays."""
-        cos_phi, sin_phi = np.cos(phi), np.sin(phi)
+        sin_phi, cos_phi = sincos(phi)
         v0 = vx * cos_phi + vy * sin_phi
         v1 = v0 + half_axle * phi_dot  # right wheel ground speed
         v2 = v0 - half_axle * phi_dot  # left wheel ground speed
         lateral = -vx * sin_phi + vy * cos_phi - offset * phi_dot  # η̇ at P0
         slip1 = (radius * w1 - v1) / np.maximum(np.abs(v1), v_eps)
         slip2 = (radius * w2 - v2) / np.maximum(np.abs(v2), v_eps)
-        slip_angle = np.arctan2(lateral, np.maximum(np.abs(v0), v_eps))
+        slip_angle = slip_angle_of(lateral, np.maximum(np.abs(v0), v_eps))
         wheel_peak = mu * mass * GRAVITY * 0.5
         force1 = magic(slip1, stiffness, shape, curvature, wheel_peak)
         force2 = magic(slip2, stiffness, shape, curvature, wheel_peak)
@@ -53,8 +56,19 @@ def _make_rhs(magic):
     return slip_rhs
 
 
-slip_rhs = _make_rhs(pacejka)
-slip_rhs_compiled = njit(cache=True, inline="always")(_make_rhs(pacejka_compiled))
+def _numpy_sincos(angle):
+    return np.sin(angle), np.cos(angle)
+
+
+@njit(cache=True, inline="always")
+def _compiled_slip_angle(lateral, forward):
+    return fast_atan(lateral / forward)  # forward >= v_eps > 0, so atan2 = atan of the ratio
+
+
+slip_rhs = _make_rhs(pacejka, _numpy_sincos, np.arctan2)
+slip_rhs_compiled = njit(cache=True, inline="always")(
+    _make_rhs(pacejka_compiled, fast_sincos, _compiled_slip_angle)
+)
 
 
 def derivatives(

@@ -2,8 +2,8 @@
 
 f(S) = D sin(C atan(B S + E (atan(B S) − B S)))  (+ Sv = 0)
 
-The same Python functions serve numpy arrays (called directly) and the compiled kernel (which
-compiles them for scalars): one formula, one source of truth.
+The formula is written once (:func:`make_pacejka`) and instantiated twice: over numpy's
+functions for arrays, and over the kernel's compiled scalar functions (fast_math).
 """
 
 from __future__ import annotations
@@ -11,14 +11,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from formation_env.dynamics.fast_math import fast_atan, fast_sin
 from formation_env.params import TractionParams
 
 
-def pacejka(slip, stiffness, shape, curvature, peak):
-    """Magic formula f(S) with B = stiffness, C = shape, E = curvature, D = peak (N)."""
-    bs = stiffness * slip
-    phi = bs + curvature * (np.arctan(bs) - bs)
-    return peak * np.sin(shape * np.arctan(phi))
+def make_pacejka(atan, sin):
+    """The magic formula written once, over the given arctangent and sine (numpy's for arrays,
+    the kernel's compiled ones for scalars)."""
+
+    def pacejka(slip, stiffness, shape, curvature, peak):
+        """Magic formula f(S) with B = stiffness, C = shape, E = curvature, D = peak (N)."""
+        bs = stiffness * slip
+        phi = bs + curvature * (atan(bs) - bs)
+        return peak * sin(shape * atan(phi))
+
+    return pacejka
+
+
+pacejka = make_pacejka(np.arctan, np.sin)
+pacejka_compiled = njit(cache=True, inline="always")(make_pacejka(fast_atan, fast_sin))
 
 
 def pacejka_slope(slip, stiffness, shape, curvature, peak):
@@ -29,7 +40,6 @@ def pacejka_slope(slip, stiffness, shape, curvature, peak):
     return peak * shape * np.cos(shape * np.arctan(phi)) / (1.0 + phi * phi) * dphi
 
 
-pacejka_compiled = njit(cache=True, inline="always")(pacejka)
 pacejka_slope_compiled = njit(cache=True, inline="always")(pacejka_slope)
 
 

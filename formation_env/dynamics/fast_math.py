@@ -1,0 +1,134 @@
+"""Compiled atan, sin and cos for the kernel's hot path, accurate to a few ulps.
+
+glibc's atan/sin/cos cost 10-20 ns a call from numba; the slip RHS needs seven arctangents,
+five sines and a cosine, so libm alone would cost ~150 ns per evaluation. These versions use
+the classical argument reductions (atan: 1/x beyond tan 3π/8, (x−1)/(x+1) beyond tan π/8;
+sin/cos: k·π/2 with a three-part Cody-Waite π/2) and polynomials: a degree-10 Chebyshev fit of
+(atan t − t)/t³ in t² on [0, tan²(π/8)] (fit error 3e-17, computed with mpmath.chebyfit at 40
+digits) and the Taylor series of sin and cos on [−π/4, π/4] (truncation below 1e-17). The tests
+compare them with numpy over wide ranges (max error a few 1e-16 relative).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_ATAN_POLY = (
+    -0.01917688711906226,
+    0.03923165829558719,
+    -0.0508544973794026,
+    0.0585814891280221,
+    -0.06664511447381948,
+    0.07692183190826087,
+    -0.09090904578123903,
+    0.11111111015256361,
+    -0.14285714284666542,
+    0.1999999999999552,
+    -0.3333333333333333,
+)
+_TAN_3PI_8 = 2.414213562373095
+_TAN_PI_8 = 0.41421356237309503
+_PI_4 = 0.7853981633974483
+_PI_2 = 1.5707963267948966
+_TWO_OVER_PI = 0.6366197723675814
+# π/2 = _PIO2_A + _PIO2_B + _PIO2_C, _PIO2_A with 33 significant bits so that k·_PIO2_A is exact.
+_PIO2_A = 1.5707963267341256
+_PIO2_B = 6.077100506506192e-11
+_PIO2_C = 3.5215598651832e-27
+
+
+@njit(cache=True, inline="always")
+def fast_atan(x):
+    """atan(x) for a float x. Branch-free (selects only), so that lane loops vectorise."""
+    t = abs(x)
+    big = t > _TAN_3PI_8
+    mid = t > _TAN_PI_8
+    numerator = -1.0 if big else (t - 1.0 if mid else t)
+    denominator = t if big else (t + 1.0 if mid else 1.0)
+    base = _PI_2 if big else (_PI_4 if mid else 0.0)
+    t = numerator / denominator
+    z = t * t
+    p = _ATAN_POLY[0]
+    p = p * z + _ATAN_POLY[1]
+    p = p * z + _ATAN_POLY[2]
+    p = p * z + _ATAN_POLY[3]
+    p = p * z + _ATAN_POLY[4]
+    p = p * z + _ATAN_POLY[5]
+    p = p * z + _ATAN_POLY[6]
+    p = p * z + _ATAN_POLY[7]
+    p = p * z + _ATAN_POLY[8]
+    p = p * z + _ATAN_POLY[9]
+    p = p * z + _ATAN_POLY[10]
+    result = base + (t + t * z * p)
+    return -result if x < 0.0 else result
+
+
+@njit(cache=True, inline="always")
+def _sin_poly(r):
+    z = r * r
+    return r + r * z * (
+        -1.0 / 6.0
+        + z * (1.0 / 120.0
+        + z * (-1.0 / 5040.0
+        + z * (1.0 / 362880.0
+        + z * (-1.0 / 39916800.0
+        + z * (1.0 / 6227020800.0
+        + z * (-1.0 / 1307674368000.0
+        + z * (1.0 / 355687428096000.0)))))))
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _cos_poly(r):
+    z = r * r
+    return 1.0 + z * (
+        -0.5
+        + z * (1.0 / 24.0
+        + z * (-1.0 / 720.0
+        + z * (1.0 / 40320.0
+        + z * (-1.0 / 3628800.0
+        + z * (1.0 / 479001600.0
+        + z * (-1.0 / 87178291200.0
+        + z * (1.0 / 20922789888000.0
+        + z * (-1.0 / 6402373705728000.0))))))))
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def fast_sincos(x):
+    """(sin x, cos x) for a float x with |x| < 1e6 (the reduction is exact there). Branch-free."""
+    k = np.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - k * _PIO2_A) - k * _PIO2_B) - k * _PIO2_C
+    s, c = _sin_poly(r), _cos_poly(r)
+    quadrant = int(k) & 3
+    odd = (quadrant & 1) == 1
+    sign = -1.0 if quadrant >= 2 else 1.0
+    return sign * (c if odd else s), sign * (-s if odd else c)
+
+
+@njit(cache=True, inline="always")
+def fast_sin(x):
+    return fast_sincos(x)[0]
+
+
+@njit(cache=True, inline="always")
+def fast_cos(x):
+    return fast_sincos(x)[1]
+
+
+@njit(cache=True)
+def _evaluate(values, which):
+    out = np.empty((values.size, 2))
+    for i in range(values.size):
+        if which == 0:
+            out[i, 0] = fast_atan(values[i])
+            out[i, 1] = 0.0
+        else:
+            out[i, 0], out[i, 1] = fast_sincos(values[i])
+    return out
+
+
+def evaluate(values: np.ndarray, function: str) -> np.ndarray:
+    """Evaluate "atan" (→ (n, 2) with atan in column 0) or "sincos" over a 1-D array (tests)."""
+    return _evaluate(np.ascontiguousarray(values, dtype=float), 0 if function == "atan" else 1)

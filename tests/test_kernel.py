@@ -1,0 +1,63 @@
+"""The compiled kernel against a plain-Python RK4 of the numpy RHS and a Python PI loop."""
+
+import numpy as np
+import pytest
+
+from formation_env import BatchSim, SimParams, get_scenario
+from formation_env.dynamics import rigid, slip
+
+
+def _python_control_step(plant, state, action, mode, integral, scenario, mu):
+    """One control step written out in Python: PI (if unicycle) + RK4 per substep."""
+    robot, sim, loop = scenario.robot, scenario.sim, scenario.inner_loop
+    dt = sim.physics_dt
+    if plant == "slip":
+        f = lambda z, u: slip.derivatives(z, u, robot, scenario.traction, mu)  # noqa: E731
+        wheels = slice(6, 8)
+    else:
+        f = lambda z, u: rigid.derivatives(z, u, robot)  # noqa: E731
+        wheels = slice(3, 5)
+    z, integral = state.copy(), integral.copy()
+    for _ in range(sim.substeps):
+        if mode == "torque":
+            u = np.clip(action, -robot.torque_max, robot.torque_max)
+        else:
+            v = np.clip(action[0], -robot.speed_max, robot.speed_max)
+            w = np.clip(action[1], -robot.turn_rate_max, robot.turn_rate_max)
+            ref = np.array([v + robot.half_axle * w, v - robot.half_axle * w]) / robot.wheel_radius
+            error = ref - z[wheels]
+            windup = robot.torque_max / loop.integral_gain
+            integral = np.clip(integral + error * dt, -windup, windup)
+            u = np.clip(
+                loop.proportional_gain * error + loop.integral_gain * integral,
+                -robot.torque_max,
+                robot.torque_max,
+            )
+        k1 = f(z, u)
+        k2 = f(z + 0.5 * dt * k1, u)
+        k3 = f(z + 0.5 * dt * k2, u)
+        k4 = f(z + dt * k3, u)
+        z = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return z, integral
+
+
+@pytest.mark.parametrize("plant", ["rigid", "slip"])
+@pytest.mark.parametrize("mode", ["torque", "unicycle"])
+@pytest.mark.parametrize("batch", [1, 70])  # 70 formations: several chunks, threads, padding
+def test_kernel_equals_python_rk4(plant, mode, batch, rng):
+    scenario = get_scenario("paper_b_mu03").replace(
+        plant=plant, sim=SimParams(physics_dt=1e-3, control_dt=0.01)
+    )
+    sim = BatchSim(scenario, batch_size=batch, seed=0, action_types=mode)
+    scale = [8.0, 8.0] if mode == "torque" else [2.0, 1.5]
+    for _ in range(3):
+        actions = rng.uniform(-1, 1, size=(batch, 3, 2)) * scale
+        before, integrals = sim.state.copy(), sim._integrals.copy()
+        sim.step(actions)
+        for b in range(0, batch, 23):
+            for r in range(3):
+                expected, integral = _python_control_step(
+                    plant, before[b, r], actions[b, r], mode, integrals[b, r], scenario, 0.3
+                )
+                np.testing.assert_allclose(sim.state[b, r], expected, rtol=1e-11, atol=1e-11)
+                np.testing.assert_allclose(sim._integrals[b, r], integral, rtol=1e-11, atol=1e-13)
