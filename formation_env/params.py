@@ -131,8 +131,10 @@ class SimParams:
     The kinematic unicycle is integrated exactly whatever this says."""
     divergence_position: float = 1e5
     """A formation whose |position| exceeds this (m) is flagged diverged and frozen."""
-    divergence_speed: float = 1e3
-    """A formation whose |speed| or |wheel speed| exceeds this (m/s, rad/s) is flagged diverged."""
+    divergence_speed: float = 1e4
+    """A formation whose |speed| or |wheel speed| exceeds this (m/s, rad/s) is flagged diverged.
+    High on purpose: a wheel spinning out under full torque on ice legitimately reaches
+    thousands of rad/s (the model has no motor speed limit), and that is physics, not a blow-up."""
 
     def __post_init__(self) -> None:
         _check(self, "physics_dt", 0.0, 1.0)

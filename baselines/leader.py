@@ -1,0 +1,189 @@
+"""The leader's dynamic path following (SPEC §5.1, paper B 4.1).
+
+Outputs: h1 = signed lateral distance of the leader's look-ahead point P from the active path
+segment (left positive), h2 = forward speed v0, driven to (0, v_d).
+
+With the path's unit tangent t̂, normal n̂ and curvature κ at the closest point, a = t̂·Ṗ and
+ṡ = a/(1 − κ h1) (arc-length rate of the closest point):
+    ḣ1 = n̂·Ṗ,   ḧ1 = n̂·P̈ − κ a ṡ,
+    h⃛1 = n̂·P⃛ − κ ṡ t̂·P̈ − κ [2 a ȧ/(1 − κ h1) + a² κ ḣ1/(1 − κ h1)²],  ȧ = t̂·P̈ + κ ṡ ḣ1
+(exact for lines and circles; terms in dκ/ds are neglected on other paths).
+
+- ``leader_io`` (model 1.2): h1 relative degree 2, h2 degree 1; ḧ1 = −k_v ḣ1 − k_p h1,
+  ḣ2 = −k_s (h2 − v_d).
+- ``leader_slip`` (model 1.3): one more derivative each; h⃛1 = −k_i ḧ1 − k_v ḣ1 − k_p h1,
+  ḧ2 = −k_1 ḣ2 − k_0 (h2 − v_d).
+Guards (SPEC §5.1): the decoupling determinant is ∝ cos(φ − θ_path) = n̂·n, exactly 0 when the
+L corner switches segments: it is floored at ``min_alignment`` in the decoupling matrix only
+(so the turn is always toward the new segment); the slip law inverts the traction gains in
+damped form; torques saturate at τ_max.
+Segment switching: the next segment is taken when the look-ahead point's projection passes the
+end of the active one (``Path.advance``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from baselines import models
+from baselines.base import Policy, masked_index
+from baselines.relative import dot
+from formation_env import paths
+from formation_env.observe import FormationView
+
+
+class _PathFollower(Policy):
+    role = "leader"
+    action_type = "torque"
+
+    def __init__(self, path: Any = None, scenario: Any = None, min_alignment: float = 0.1):
+        if path is None and scenario is None:
+            raise ValueError(f"{self.name}: give the path (a Path or spec) or the scenario")
+        if not 0.0 < min_alignment <= 1.0:
+            raise ValueError(
+                f"{self.name}.min_alignment = {min_alignment!r} is outside the allowed range (0, 1]"
+            )
+        spec = path if path is not None else scenario.path
+        self.path = spec if isinstance(spec, paths.Path) else paths.make(spec)
+        self.min_alignment = min_alignment
+        self.segment: np.ndarray | None = None
+
+    def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
+        super().reset(view, mask)
+        start = self.path.query(view.look_ahead[:, 0]).segment
+        if self.segment is None or mask is None:
+            self.segment = start
+        else:
+            index = masked_index(view.batch_size, mask)
+            self.segment[index] = start[index]
+
+    def _path_frame(self, view: FormationView):
+        """(h1, ḣ1, t̂, n̂, κ, a, ṡ, 1 − κ h1) at the leader's look-ahead point."""
+        if self.segment is None:
+            self.reset(view)
+        point, velocity = view.look_ahead[:, 0], view.look_ahead_velocity[:, 0]
+        self.segment = self.path.advance(point, self.segment)
+        q = self.path.query(point, self.segment)
+        tangent, normal = models.unit(q.heading), models.normal(q.heading)
+        along = dot(tangent, velocity)
+        shrink = 1.0 - q.curvature * q.lateral
+        return q.lateral, dot(normal, velocity), tangent, normal, q.curvature, along, shrink
+
+    def _alignment(self, normal: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        """n̂·n = cos(φ − θ_path), floored (decoupling matrix only)."""
+        return np.maximum(dot(normal, models.normal(heading)), self.min_alignment)
+
+
+class LeaderIO(_PathFollower):
+    """Path following by input-output linearisation on the no-slip model (slip-unaware)."""
+
+    name = "leader_io"
+    description = "dynamic path following, I/O linearisation on the no-slip model (paper B)"
+    plants = ("rigid", "slip")
+    requires = {"model": "rigid"}
+
+    def __init__(
+        self,
+        path: Any = None,
+        scenario: Any = None,
+        stiffness: float = 0.5,
+        damping: float = 2.0,
+        speed_gain: float = 2.0,
+        min_alignment: float = 0.1,
+    ) -> None:
+        super().__init__(path, scenario, min_alignment)
+        self.stiffness, self.damping, self.speed_gain = stiffness, damping, speed_gain
+
+    def act(self, view: FormationView) -> np.ndarray:
+        h1, h1_dot, _, normal, curvature, along, shrink = self._path_frame(view)
+        heading = view.heading[:, 0]
+        v0, w = view.forward_speed[:, 0], view.turn_rate[:, 0]
+        robot = view.robot
+        offset = robot.look_ahead + robot.com_offset
+        u, n = models.unit(heading), models.normal(heading)
+        # ḧ1 = [n̂·u, L' n̂·n] (v̇0, φ̈) + n̂·(v0 φ̇ n − L' φ̇² u) − κ a²/(1 − κ h1);  ḣ2 = v̇0
+        centripetal = (v0 * w)[:, None] * n - (offset * w**2)[:, None] * u
+        wanted_h1 = -self.damping * h1_dot - self.stiffness * h1
+        wanted_h2 = -self.speed_gain * (v0 - view.leader_speed)
+        rhs1 = wanted_h1 - dot(normal, centripetal) + curvature * along**2 / shrink
+        rows = np.zeros((view.batch_size, 2, 2))
+        rows[:, 0, 0] = dot(normal, u)
+        rows[:, 0, 1] = offset * self._alignment(normal, heading)
+        rows[:, 1, 0] = 1.0
+        body = np.linalg.solve(rows, np.stack([rhs1, wanted_h2], axis=-1)[..., None])[..., 0]
+        model = models.rigid_body_acceleration(v0, w, robot)
+        torque = np.linalg.solve(model.gain, (body - model.drift)[..., None])[..., 0]
+        return np.clip(torque, -robot.torque_max, robot.torque_max)[:, None, :]
+
+
+class LeaderSlip(_PathFollower):
+    """Slip-sensitive path following: third order in h1, second in v0, on model 1.3."""
+
+    name = "leader_slip"
+    description = "dynamic path following, I/O linearisation on the slip model, known mu"
+    plants = ("slip",)
+    requires = {"model": "slip", "mu": True}
+
+    def __init__(
+        self,
+        path: Any = None,
+        scenario: Any = None,
+        gains: tuple[float, float, float] = (50.0, 200.5, 102.0),
+        speed_gains: tuple[float, float] = (200.5, 102.0),
+        traction_damping: float = 0.05,
+        min_alignment: float = 0.1,
+    ) -> None:
+        super().__init__(path, scenario, min_alignment)
+        self.gains, self.speed_gains = gains, speed_gains
+        self.traction_damping = traction_damping
+
+    def act(self, view: FormationView) -> np.ndarray:
+        kp, kv, ki = self.gains
+        k0, k1 = self.speed_gains
+        h1, h1_dot, tangent, normal, curvature, along, shrink = self._path_frame(view)
+        heading = view.heading[:, 0]
+        robot = view.robot
+        terms = models.slip_jerk(
+            heading,
+            view.velocity[:, 0],
+            view.turn_rate[:, 0],
+            view.wheel_speeds[:, 0],
+            view.mu[:, 0],
+            robot,
+            view.traction,
+        )
+        acc = terms.acceleration
+        arc_rate = along / shrink
+        h1_ddot = dot(normal, acc) - curvature * along * arc_rate
+        along_dot = dot(tangent, acc) + curvature * arc_rate * h1_dot
+        curvature_terms = -curvature * arc_rate * dot(tangent, acc) - curvature * (
+            2 * along * along_dot / shrink + along**2 * curvature * h1_dot / shrink**2
+        )
+        v0 = view.forward_speed[:, 0]
+        wanted_h1 = -ki * h1_ddot - kv * h1_dot - kp * h1
+        wanted_h2 = -k1 * terms.forward_acceleration - k0 * (v0 - view.leader_speed)
+        rhs = np.stack(
+            [
+                wanted_h1 - dot(normal, terms.jerk.drift) - curvature_terms,
+                wanted_h2 - terms.speed_acceleration.drift[:, 0],
+            ],
+            axis=-1,
+        )
+        # Decoupling rows on (Ḟ1, Ḟ2): n̂ᵀQ with n̂·n floored, and (1/M, 1/M).
+        along_body = dot(normal, models.unit(heading)) / robot.mass
+        turning = robot.look_ahead * robot.half_axle / robot.inertia
+        aligned = turning * self._alignment(normal, heading)
+        rows = np.zeros((view.batch_size, 2, 2))
+        rows[:, 0, 0], rows[:, 0, 1] = along_body + aligned, along_body - aligned
+        rows[:, 1, :] = 1.0 / robot.mass
+        torque = models.damped_torques(
+            rows,
+            terms.torque_gain,
+            terms.torque_gain_at_zero_slip,
+            rhs,
+            self.traction_damping,
+        )
+        torque = np.clip(np.nan_to_num(torque), -robot.torque_max, robot.torque_max)
+        return torque[:, None, :]

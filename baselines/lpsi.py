@@ -1,0 +1,206 @@
+"""Follower l-ψ control (SPEC §5.2, paper B 4.2; Desai, Ostrowski & Kumar 2001).
+
+Outputs z = (l, ψ) of each follower with respect to its direct leader K, errors
+e = (l − l_d, wrap(ψ − ψ_d)); the desired outputs are constant.
+
+- ``lpsi_kinematic``: unicycle, first order: u = G⁻¹(ν − F), ν = −a e.
+- ``lpsi_io``: slip-UNaware, second order on model 1.2: z̈ = −k_v ż − k_p e with the true pose
+  rates; τ from z̈ = J (P̈_F(τ) − P̈_K) + remainder, P̈_F(τ) from the no-slip model.
+- ``lpsi_slip``: slip-sensitive, third order on model 1.3: z⃛ = −k_i z̈ − k_v ż − k_p e, with
+  P⃛_F affine in τ through the traction slopes (damped inverse at peak slip).
+
+The direct leader broadcasts its look-ahead point's position, velocity and acceleration, its
+heading, turn rate and turn acceleration (all in the view); the third-order law also needs the
+leader's jerk, which each follower differentiates from consecutive broadcasts.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines import models, relative
+from baselines.base import Policy, masked_index
+from formation_env.geometry import lpsi_drift, lpsi_input_matrix_inverse, wrap_angle
+from formation_env.observe import FormationView
+
+
+def _check_positive(owner: str, **values: float) -> None:
+    for name, value in values.items():
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{owner}.{name} = {value!r} is outside the allowed range (0, inf)")
+
+
+def _errors(view: FormationView) -> np.ndarray:
+    """(B, F, 2) e = (l − l_d, wrap(ψ − ψ_d))."""
+    return np.stack(
+        [
+            view.distance - view.desired_distance,
+            wrap_angle(view.bearing - view.desired_bearing),
+        ],
+        axis=-1,
+    )
+
+
+def _followers(view: FormationView, array: np.ndarray) -> np.ndarray:
+    return array[:, 1:]
+
+
+def _parents(view: FormationView, array: np.ndarray) -> np.ndarray:
+    return array[:, view.parents[1:]]
+
+
+class LPsiKinematic(Policy):
+    """Desai's first-order l-ψ law for unicycles: (v, ω) = G⁻¹(ν − F), ν = −a ⊙ e."""
+
+    name = "lpsi_kinematic"
+    description = "l-psi feedback linearisation, first order, unicycle commands (Desai 2001)"
+    action_type = "unicycle"
+
+    def __init__(self, distance_gain: float = 1.0, bearing_gain: float = 1.0) -> None:
+        _check_positive("lpsi_kinematic", distance_gain=distance_gain, bearing_gain=bearing_gain)
+        self.gains = np.array([distance_gain, bearing_gain])
+
+    def act(self, view: FormationView) -> np.ndarray:
+        nu = -self.gains * _errors(view)
+        drift = lpsi_drift(
+            view.distance,
+            view.bearing,
+            _parents(view, view.forward_speed),
+            _parents(view, view.turn_rate),
+            view.offset,
+        )
+        inverse = lpsi_input_matrix_inverse(view.distance, view.relative_heading, view.offset)
+        return np.einsum("...ij,...j->...i", inverse, nu - drift)
+
+
+class _LPsiDynamic(Policy):
+    """Shared plumbing of the dynamic l-ψ laws."""
+
+    action_type = "torque"
+    plants = ("rigid", "slip")
+
+    def __init__(self, min_distance: float = 0.2) -> None:
+        _check_positive(self.name, min_distance=min_distance)
+        self.min_distance = min_distance
+
+    def _relative(self, view: FormationView):
+        rho = _followers(view, view.look_ahead) - _parents(view, view.look_ahead)
+        rho_dot = _followers(view, view.look_ahead_velocity) - _parents(
+            view, view.look_ahead_velocity
+        )
+        return rho_dot, relative.relative(rho, rho_dot, self.min_distance)
+
+    @staticmethod
+    def _output_rate(view: FormationView, rel: relative.Relative) -> np.ndarray:
+        """ż = (l̇, β̇ − ω_K)."""
+        return np.stack(
+            [rel.distance_rate, rel.bearing_rate - _parents(view, view.turn_rate)], axis=-1
+        )
+
+    def _clip(self, view: FormationView, torque: np.ndarray) -> np.ndarray:
+        bound = view.robot.torque_max
+        return np.clip(np.nan_to_num(torque, nan=0.0), -bound, bound)
+
+
+class LPsiIO(_LPsiDynamic):
+    """Slip-unaware second-order l-ψ law on the no-slip model (paper B example 1)."""
+
+    name = "lpsi_io"
+    description = "l-psi input-output linearisation, second order, no-slip model (paper B)"
+    requires = {"model": "rigid"}
+
+    def __init__(
+        self, stiffness: float = 0.5, damping: float = 2.0, min_distance: float = 0.2
+    ) -> None:
+        super().__init__(min_distance)
+        _check_positive("lpsi_io", stiffness=stiffness, damping=damping)
+        self.stiffness, self.damping = stiffness, damping
+
+    def act(self, view: FormationView) -> np.ndarray:
+        rho_dot, rel = self._relative(view)
+        model = models.rigid_acceleration(
+            _followers(view, view.heading),
+            _followers(view, view.forward_speed),
+            _followers(view, view.turn_rate),
+            view.robot,
+        )
+        nu = -self.damping * self._output_rate(view, rel) - self.stiffness * _errors(view)
+        leader_acc = _parents(view, view.look_ahead_acceleration)
+        free = relative.second_remainder(rel, rho_dot)
+        free[..., 1] -= _parents(view, view.turn_acceleration)
+        free += np.einsum("...ij,...j->...i", rel.jacobian, model.drift - leader_acc)
+        decoupling = rel.jacobian @ model.gain
+        torque = np.linalg.solve(decoupling, (nu - free)[..., None])[..., 0]
+        return self._clip(view, torque)
+
+
+class LPsiSlip(_LPsiDynamic):
+    """Slip-sensitive third-order l-ψ law on the slip model (paper B example 4)."""
+
+    name = "lpsi_slip"
+    description = "l-psi input-output linearisation, third order, slip model with known mu"
+    plants = ("slip",)
+    requires = {"model": "slip", "mu": True}
+
+    def __init__(
+        self,
+        gains: tuple[float, float, float] = (50.0, 200.5, 102.0),
+        traction_damping: float = 0.05,
+        min_distance: float = 0.2,
+    ) -> None:
+        super().__init__(min_distance)
+        kp, kv, ki = gains
+        _check_positive("lpsi_slip", kp=kp, kv=kv, ki=ki, traction_damping=traction_damping)
+        self.gains = (kp, kv, ki)
+        self.traction_damping = traction_damping
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
+        super().reset(view, mask)
+        current = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
+        if self._previous is None or mask is None:
+            self._previous = current
+            return
+        index = masked_index(view.batch_size, mask)
+        self._previous[0][index] = current[0][index]
+        self._previous[1][index] = current[1][index]
+
+    def _leader_jerk(self, view: FormationView) -> tuple[np.ndarray, np.ndarray]:
+        """P⃛_K and ω̈_K by differencing consecutive broadcasts (zero on the first step)."""
+        if self._previous is None:
+            self.reset(view)
+        acc, turn_acc = view.look_ahead_acceleration, view.turn_acceleration
+        jerk = (acc - self._previous[0]) / view.control_dt
+        turn_jerk = (turn_acc - self._previous[1]) / view.control_dt
+        self._previous = (acc.copy(), turn_acc.copy())
+        return _parents(view, jerk), _parents(view, turn_jerk)
+
+    def act(self, view: FormationView) -> np.ndarray:
+        kp, kv, ki = self.gains
+        rho_dot, rel = self._relative(view)
+        terms = models.slip_jerk(
+            _followers(view, view.heading),
+            _followers(view, view.velocity),
+            _followers(view, view.turn_rate),
+            _followers(view, view.wheel_speeds),
+            _followers(view, view.mu),
+            view.robot,
+            view.traction,
+        )
+        leader_jerk, leader_turn_jerk = self._leader_jerk(view)
+        rho_ddot = terms.acceleration - _parents(view, view.look_ahead_acceleration)
+        z_dot = self._output_rate(view, rel)
+        z_ddot = relative.second(rel, rho_dot, rho_ddot)
+        z_ddot[..., 1] -= _parents(view, view.turn_acceleration)
+        nu = -ki * z_ddot - kv * z_dot - kp * _errors(view)
+        free = relative.third_remainder(rel, rho_dot, rho_ddot)
+        free[..., 1] -= leader_turn_jerk
+        free += np.einsum("...ij,...j->...i", rel.jacobian, terms.jerk.drift - leader_jerk)
+        torque = models.damped_torques(
+            rel.jacobian @ terms.wheel_geometry,
+            terms.torque_gain,
+            terms.torque_gain_at_zero_slip,
+            nu - free,
+            self.traction_damping,
+        )
+        return self._clip(view, torque)
