@@ -113,9 +113,20 @@ class BatchSim:
         return self._full_state[..., : self._size]
 
     # --- reset ----------------------------------------------------------------------------
-    def reset(self, seed: int | None = None, mask: np.ndarray | None = None) -> None:
-        """Reset every formation, or those where ``mask`` (B,) is True. ``seed`` reseeds the
-        simulator's generator first (the whole batch's draws then follow from it)."""
+    def reset(
+        self,
+        seed: int | None = None,
+        mask: np.ndarray | None = None,
+        options: dict | None = None,
+    ) -> None:
+        """Reset every formation, or those where ``mask`` (B,) is True (also accepted as
+        ``options={"mask": ...}``, Gymnasium style). ``seed`` reseeds the simulator's generator
+        first (the whole batch's draws then follow from it)."""
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"mask"})
+        if unknown:
+            raise ValueError(f"BatchSim.reset: unknown option(s) {unknown}; valid: ['mask']")
+        mask = options.get("mask", mask)
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         if mask is None:

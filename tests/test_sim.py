@@ -114,6 +114,10 @@ def test_partial_reset_touches_only_the_masked_formations():
     assert not np.array_equal(sim.state[1], before[1])
     assert sim.steps.tolist() == [10, 0, 10, 10]
     assert sim.time[1] == 0.0
+    sim.reset(options={"mask": np.array([False, False, False, True])})
+    assert sim.steps.tolist() == [10, 0, 10, 0]
+    with pytest.raises(ValueError, match="unknown option"):
+        sim.reset(options={"seed": 3})
 
 
 def test_divergence_is_flagged_frozen_finite_and_isolated():
