@@ -120,25 +120,38 @@ def test_partial_reset_touches_only_the_masked_formations():
         sim.reset(options={"seed": 3})
 
 
-def test_divergence_is_flagged_frozen_finite_and_isolated():
-    """Explicit Euler at 50 ms on the slip plant is unstable: the formation blows up."""
-    scenario = get_scenario("paper_b_mu07").replace(
-        sim=SimParams(physics_dt=0.05, control_dt=0.05, integrator="euler")
+def test_absurd_states_are_flagged_frozen_and_isolated():
+    """A wheel spun past the (here lowered) absurdity limit flags only its formation."""
+    scenario = get_scenario("paper_b_mu03").replace(
+        sim=SimParams(physics_dt=1e-3, control_dt=0.02, divergence_speed=60.0)
     )
     sim = BatchSim(scenario, batch_size=2)
     actions = np.zeros((2, 3, 2))
-    actions[0] = 10.0  # full torque on formation 0; formation 1 coasts
+    actions[0] = 10.0  # full torque on ice spins formation 0's wheels up; formation 1 coasts
     for _ in range(400):
         sim.step(actions)
         if sim.diverged[0]:
             break
     assert sim.diverged.tolist() == [True, False]
     frozen = sim.state[0].copy()
-    assert np.isfinite(frozen).all()
+    assert np.isfinite(frozen).all() and np.abs(frozen[:, 6:]).max() < 60.0
     sim.step(actions)
     assert np.array_equal(sim.state[0], frozen)
     sim.reset(mask=np.array([True, False]))
     assert not sim.diverged[0]
+
+
+def test_a_non_finite_step_is_undone_and_flagged():
+    from formation_env.params import MASS
+
+    sim = BatchSim(get_scenario("paper_b_mu07"), batch_size=3)
+    sim.step(np.zeros((3, 3, 2)))
+    before = sim.state.copy()
+    sim.params[1, 2, MASS] = np.nan  # a numerical fault in formation 1, robot 2
+    sim.step(np.zeros((3, 3, 2)))
+    assert sim.diverged.tolist() == [False, True, False]
+    assert np.array_equal(sim.state[1], before[1])
+    assert np.isfinite(sim.state).all()
 
 
 def test_non_finite_actions_raise_before_any_change():
