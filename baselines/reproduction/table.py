@@ -9,9 +9,9 @@ def _b_table(results: dict[str, Any]) -> list[str]:
     lines = [
         "## Paper B (SPEC §6, B1–B4)",
         "",
-        "| id | set-up | peak d_P (m) at t (s) | d_P(15) | d_P(20) | d_P(25) | diverged | "
-        "SPEC §6 check |",
-        "|---|---|---|---|---|---|---|---|",
+        "| id | set-up | corner peak d_P (m) at t (s), 4–10 s | max d_P (m) | d_P(15) | "
+        "d_P(20) | d_P(25) | diverged | SPEC §6 check |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     checks = results.get("checks_b", {})
     for key in ("B1", "B2", "B3", "B4"):
@@ -22,7 +22,8 @@ def _b_table(results: dict[str, Any]) -> list[str]:
         passed = {True: "pass", False: "FAIL"}.get(verdict.get("passed"), "-")
         lines.append(
             f"| {key} | {r['title']} (`{r['leader']}` + `{r['followers']}`) | "
-            f"{m['corner_peak']:.3f} at {m['corner_peak_time']:.2f} | {m['at_15s']:.4f} | "
+            f"{m['corner_peak']:.3f} at {m['corner_peak_time']:.2f} | {m['peak']:.3f} | "
+            f"{m['at_15s']:.4f} | "
             f"{m['at_20s']:.4f} | {m['at_25s']:.4f} | {r['diverged']} | {passed}: "
             f"{verdict.get('condition', '')} |"
         )
