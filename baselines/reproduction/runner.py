@@ -115,6 +115,6 @@ def _write(results: dict[str, Any], out_dir: Path) -> None:
         from baselines.reproduction import paper_a
 
         figures += paper_a.plot_paper_a(results, out_dir)
-    results["figures"] = [f.name for f in figures]
+    results["figures"] = [Path(f).name for f in figures]
     (out_dir / "results.json").write_text(json.dumps(results))
     (out_dir / "results.md").write_text(table.markdown(results))

@@ -1,0 +1,159 @@
+"""Kanayama's tracking law for the leader on a time-parametrised reference (paper A's leader).
+
+Kanayama, Kimura, Miyazaki & Noguchi (1990), "A stable tracking control method for an
+autonomous mobile robot". The reference (x_r, y_r, θ_r, v_r, ω_r) is the path's
+``reference(t)`` at the view's time t; the tracking error in the ROBOT frame is
+
+    e_x =  cos θ (x_r − x) + sin θ (y_r − y)
+    e_y = −sin θ (x_r − x) + cos θ (y_r − y)
+    e_θ = wrap(θ_r − θ)
+
+and the command is
+
+    v = v_r cos e_θ + k_x e_x,        ω = ω_r + v_r (k_y e_y + k_θ sin e_θ),
+
+clipped to v_min ≤ v ≤ v_max, |ω| ≤ ω_max (paper A: 0 ≤ v_L ≤ 0.8 m/s, |ω_L| ≤ 0.15 rad/s;
+these clips are the leader bounds the followers' sliding-mode design assumes).
+Derivation: docs/sliding_mode.md.
+
+The controlled point is the leader's axle centre P0 (the unicycle point whose velocity is
+along the heading): the view's reference point on the kinematic plant, Pc − d·(cos θ, sin θ)
+on the dynamic plants, where the command goes through the inner wheel-speed PI loop.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from baselines.base import Policy
+from formation_env.observe import FormationView
+from formation_env.paths import Path
+from formation_env.paths import make as make_path
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _finite(owner: str, field: str, value: Any, low: float, high: float = math.inf) -> float:
+    """``value`` as a float in [low, high], else ``ValueError`` naming the field and range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{owner}.{field} = {value!r} must be a real number in [{low}, {high}]")
+    number = float(value)
+    if not (math.isfinite(number) and low <= number <= high):
+        raise ValueError(
+            f"{owner}.{field} = {value!r} is outside the allowed range [{low}, {high}]"
+        )
+    return number
+
+
+def tracking_command(
+    pose: np.ndarray, reference: np.ndarray, gains: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kanayama's unclipped law.
+
+    Args:
+        pose: (..., 3) robot (x, y, θ) of the axle centre (m, m, rad).
+        reference: (..., 5) (x_r, y_r, θ_r, v_r, ω_r) (m, m, rad, m/s, rad/s).
+        gains: (k_x 1/s, k_y 1/m², k_θ 1/m).
+
+    Returns:
+        (v (...) m/s, ω (...) rad/s, error (..., 3) = (e_x, e_y, e_θ) in the robot frame).
+    """
+    k_x, k_y, k_theta = gains
+    x, y, theta = pose[..., 0], pose[..., 1], pose[..., 2]
+    dx, dy = reference[..., 0] - x, reference[..., 1] - y
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    e_x = cos_t * dx + sin_t * dy
+    e_y = -sin_t * dx + cos_t * dy
+    e_theta = math.pi - np.mod(math.pi - (reference[..., 2] - theta), _TWO_PI)
+    v_r, w_r = reference[..., 3], reference[..., 4]
+    v = v_r * np.cos(e_theta) + k_x * e_x
+    w = w_r + v_r * (k_y * e_y + k_theta * np.sin(e_theta))
+    return v, w, np.stack((e_x, e_y, e_theta), axis=-1)
+
+
+class Kanayama(Policy):
+    """Leader: Kanayama tracking of the path's time reference, with clipped (v, ω).
+
+    The path comes from ``path`` (a :class:`~formation_env.paths.Path`, a name or a spec dict) or
+    from ``scenario`` (its ``make_path()``); ``path`` wins when both are given. The view carries
+    no path, so one of them is required before ``reset`` (or assign the ``path`` attribute).
+
+    Args:
+        path: the reference path, or None.
+        scenario: a :class:`~formation_env.scenario.Scenario` whose path to track, or None.
+        k_x: along-track gain (1/s), ≥ 0. k_y: cross-track gain (1/m²), ≥ 0.
+        k_theta: heading gain (1/m), ≥ 0.
+        min_speed, max_speed: the forward-speed clip (m/s), min_speed ≤ max_speed.
+        max_turn_rate: the turn-rate clip |ω| ≤ max_turn_rate (rad/s), > 0.
+
+    After each ``act`` the attribute ``last_error`` holds the (B, 3) robot-frame error
+    (e_x m, e_y m, e_θ rad) and ``last_command`` the (B, 2) command before clipping.
+    """
+
+    name = "kanayama"
+    description = "Kanayama tracking of a time-parametrised path reference (paper A leader)"
+    role = "leader"
+    action_type = "unicycle"
+    plants = ("kinematic", "rigid", "slip")
+
+    def __init__(
+        self,
+        path: Path | str | dict[str, Any] | None = None,
+        scenario: Any = None,
+        k_x: float = 1.0,
+        k_y: float = 0.3,
+        k_theta: float = 1.0,
+        min_speed: float = 0.0,
+        max_speed: float = 0.8,
+        max_turn_rate: float = 0.15,
+    ) -> None:
+        owner = self.name
+        self.gains = (
+            _finite(owner, "k_x", k_x, 0.0, 1e6),
+            _finite(owner, "k_y", k_y, 0.0, 1e6),
+            _finite(owner, "k_theta", k_theta, 0.0, 1e6),
+        )
+        self.min_speed = _finite(owner, "min_speed", min_speed, -100.0, 100.0)
+        self.max_speed = _finite(owner, "max_speed", max_speed, self.min_speed, 100.0)
+        self.max_turn_rate = _finite(owner, "max_turn_rate", max_turn_rate, 0.0, 100.0)
+        if self.max_turn_rate == 0.0:
+            raise ValueError(f"{owner}.max_turn_rate = 0 is outside the allowed range (0, 100]")
+        if path is not None:
+            self.path: Path | None = make_path(path)
+        elif scenario is not None:
+            self.path = scenario.make_path()
+        else:
+            self.path = None
+        self.last_error: np.ndarray | None = None
+        self.last_command: np.ndarray | None = None
+
+    def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
+        super().reset(view, mask)
+        if self.path is None:
+            raise ValueError(
+                "kanayama.path is None: pass path= (a Path, name or spec) or scenario= to the "
+                "constructor, or assign the path attribute before reset"
+            )
+
+    def act(self, view: FormationView) -> np.ndarray:
+        """(B, 1, 2) leader command (v m/s, ω rad/s), clipped to the leader bounds."""
+        if self.path is None:
+            self.reset(view)
+        ref = self.path.reference(view.time)
+        reference = np.stack((ref.x, ref.y, ref.heading, ref.speed, ref.turn_rate), axis=-1)
+        heading = view.heading[:, 0]
+        point = view.position[:, 0]
+        if view.plant != "kinematic":  # the unicycle point is the axle centre P0
+            d = view.robot.com_offset
+            point = point - d * np.stack((np.cos(heading), np.sin(heading)), axis=-1)
+        pose = np.concatenate((point, heading[:, None]), axis=-1)
+        v, w, error = tracking_command(pose, reference, self.gains)
+        self.last_error = error
+        self.last_command = np.stack((v, w), axis=-1)
+        command = np.empty((view.batch_size, 1, 2))
+        command[:, 0, 0] = np.clip(v, self.min_speed, self.max_speed)
+        command[:, 0, 1] = np.clip(w, -self.max_turn_rate, self.max_turn_rate)
+        return command
