@@ -140,10 +140,13 @@ class BatchSim:
             return
         self._randomize(index)
         self._full_state[index] = 0.0
-        self._full_state[index, :, : self._size] = self._initial_states(index)
+        states, speeds = self._initial_states(index)
+        self._full_state[index, :, : self._size] = states
         self._integrals[index] = 0.0
         self.applied_torque[index] = 0.0
         self.last_action[index] = 0.0
+        if self.plant == "kinematic":  # its velocity is its command: start "moving" at speed
+            self.last_action[index, :, 0] = speeds
         self.time[index] = 0.0
         self.steps[index] = 0
         self.diverged[index] = False
@@ -168,9 +171,10 @@ class BatchSim:
             for field in (MASS, INERTIA, WHEEL_INERTIA):
                 self.params[index, :, field] = nominal[field] * scale
 
-    def _initial_states(self, index: np.ndarray) -> np.ndarray:
-        """(n_reset, R, n) initial states: the leader at its start pose, each follower at its pose
-        or at its (l, ψ) from its direct leader's look-ahead point, all rolling straight."""
+    def _initial_states(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n_reset, R, n) initial states and (n_reset, R) speeds: the leader at its start pose,
+        each follower at its pose or at its (l, ψ) from its direct leader's look-ahead point,
+        all rolling straight."""
         s = self.scenario
         n = index.size
         poses = np.zeros((n, self.num_robots, 3))
@@ -197,9 +201,10 @@ class BatchSim:
         if rand is not None and (rand.position_noise > 0 or rand.heading_noise > 0):
             poses[:, 1:, :2] += self.rng.normal(0.0, rand.position_noise, (n, s.num_followers, 2))
             poses[:, 1:, 2] += self.rng.normal(0.0, rand.heading_noise, (n, s.num_followers))
-        return rolling_state(
+        states = rolling_state(
             poses[..., 0], poses[..., 1], poses[..., 2], speeds, self.plant, s.robot
         )
+        return states, speeds
 
     # --- stepping -------------------------------------------------------------------------
     def _update_mu(self, index: np.ndarray | None = None) -> None:
@@ -248,8 +253,8 @@ class BatchSim:
             self.diverged,
         )
         self._record_action(actions)
-        self.time += sim.control_dt
         self.steps += 1
+        self.time = self.steps * sim.control_dt  # exact multiples: no drift over long runs
 
     def _record_action(self, actions: np.ndarray) -> None:
         robot = self.scenario.robot

@@ -239,3 +239,17 @@ def test_paper_b_preset_starts_with_the_papers_geometry():
     np.testing.assert_allclose(sim.state[0, :, :3], [[0, 0, 0], [-4, 4, 0], [-4, -4, 0]])
     assert sim.shape_distortion()[0] > 0.1
     assert isinstance(sim.scenario, Scenario)
+
+
+def test_kinematic_robots_start_moving_at_their_initial_speed():
+    scenario = get_scenario("paper_a_case1").replace(leader_speed=0.5)
+    sim = BatchSim(scenario)
+    motion = sim.kinematics()
+    assert motion.forward_speed[0].tolist() == [0.5, 0.0, 0.0, 0.0]  # followers: speed=0
+
+
+def test_time_is_an_exact_multiple_of_the_control_step():
+    sim = BatchSim(get_scenario("paper_a_case1"))
+    for _ in range(3000):
+        sim.step(np.zeros((1, 4, 2)))
+    assert sim.time[0] == 3000 * 1e-3
