@@ -54,6 +54,12 @@ class BatchSim:
         self._plant_code = kernel.PLANTS[scenario.plant]
         self._size = kernel.STATE_SIZE[self._plant_code]
         self._modes = self._parse_action_types(action_types)
+        robot = scenario.robot
+        self._action_bounds = np.where(  # (R, 2): |τ| ≤ τ_max, or |v| ≤ v_max and |ω| ≤ ω_max
+            (self._modes == kernel.TORQUE)[:, None],
+            robot.torque_max,
+            np.array([robot.speed_max, robot.turn_rate_max])[None, :],
+        )
         shape = (self.batch_size, self.num_robots)
         self._full_state = np.zeros((*shape, kernel.STATE_WIDTH))
         self._integrals = np.zeros((*shape, 2))
@@ -257,14 +263,7 @@ class BatchSim:
         self.time = self.steps * sim.control_dt  # exact multiples: no drift over long runs
 
     def _record_action(self, actions: np.ndarray) -> None:
-        robot = self.scenario.robot
-        is_torque = self._modes == kernel.TORQUE
-        bounds = np.where(
-            is_torque[:, None],
-            robot.torque_max,
-            np.array([robot.speed_max, robot.turn_rate_max])[None, :],
-        )
-        np.clip(actions, -bounds, bounds, out=self.last_action)
+        np.clip(actions, -self._action_bounds, self._action_bounds, out=self.last_action)
 
     # --- derived quantities ---------------------------------------------------------------
     def kinematics(self) -> Kinematics:

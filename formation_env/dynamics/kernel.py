@@ -239,38 +239,61 @@ def _healthy(plant, st, limit_position, limit_speed):
     return True
 
 
-def _control_step(
-    plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
-    limit_position, limit_speed, diverged,
-):  # fmt: skip
-    """One control step for the whole batch, in place. A formation whose state turns non-finite
-    or absurd is restored to its state at the start of the step and flagged in ``diverged``;
-    flagged formations are frozen (not integrated) until reset. ``dt`` is the physics substep
-    (the whole control step for the kinematic plant, with ``substeps`` = 1)."""
+def _integrate_all(plant, state, actions, modes, integrals, applied_torque, params, mu, dt,
+                   substeps, rk4):  # fmt: skip
+    """Every robot through one control step: exact arcs (kinematic) or chunks of lanes."""
     batch, robots = state.shape[0], state.shape[1]
-    start_state = state.copy()
-    start_integrals = integrals.copy()
+    total = batch * robots
     if plant == KINEMATIC:
-        for g in prange(batch * robots):
+        for g in prange(total):
             _advance_kinematic(state, actions, params, g // robots, g % robots, dt * substeps)
-    else:
-        total = batch * robots
-        chunks = (total + LANES - 1) // LANES
-        for c in prange(chunks):
-            first = c * LANES
-            _advance_chunk(
-                plant, first, min(LANES, total - first), state, actions, modes, integrals,
-                applied_torque, params, mu, dt, substeps, rk4,
-            )  # fmt: skip
-    for b in prange(batch):
+        return
+    chunks = (total + LANES - 1) // LANES
+    for c in prange(chunks):
+        first = c * LANES
+        _advance_chunk(
+            plant, first, min(LANES, total - first), state, actions, modes, integrals,
+            applied_torque, params, mu, dt, substeps, rk4,
+        )  # fmt: skip
+
+
+def _undo_unhealthy(plant, state, integrals, start_state, start_integrals, limit_position,
+                    limit_speed, diverged):  # fmt: skip
+    """Formations frozen or newly non-finite/absurd go back to the start of the step, flagged."""
+    for b in prange(state.shape[0]):
         healthy = not diverged[b]
-        for r in range(robots):
+        for r in range(state.shape[1]):
             healthy = healthy and _healthy(plant, state[b, r], limit_position, limit_speed)
-        if not healthy:  # frozen or newly diverged: back to the start of the step
+        if not healthy:
             state[b] = start_state[b]
             integrals[b] = start_integrals[b]
             diverged[b] = True
 
 
-control_step_serial = njit(cache=True, error_model="numpy")(_control_step)
-control_step_parallel = njit(cache=True, error_model="numpy", parallel=True)(_control_step)
+def _make_control_step(parallel: bool):
+    integrate = njit(cache=True, error_model="numpy", parallel=parallel)(_integrate_all)
+    undo = njit(cache=True, error_model="numpy", parallel=parallel)(_undo_unhealthy)
+
+    @njit(cache=True, error_model="numpy")
+    def control_step(
+        plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
+        limit_position, limit_speed, diverged,
+    ):  # fmt: skip
+        """One control step for the whole batch, in place. A formation whose state turns
+        non-finite or absurd is restored to its state at the start of the step and flagged in
+        ``diverged``; flagged formations are frozen (not integrated) until reset. ``dt`` is the
+        physics substep (the whole control step for the kinematic plant, ``substeps`` = 1).
+        (The parallel loops live in their own functions: a prange inside a branch of this one
+        was lowered serially.)"""
+        start_state = state.copy()
+        start_integrals = integrals.copy()
+        integrate(plant, state, actions, modes, integrals, applied_torque, params, mu, dt,
+                  substeps, rk4)  # fmt: skip
+        undo(plant, state, integrals, start_state, start_integrals, limit_position, limit_speed,
+             diverged)  # fmt: skip
+
+    return control_step
+
+
+control_step_serial = _make_control_step(parallel=False)
+control_step_parallel = _make_control_step(parallel=True)
