@@ -12,8 +12,42 @@ from formation_env.sim import BatchSim
 
 __version__ = "0.1.0"
 
+
+def _register() -> None:
+    """``gymnasium.make("formation_env/Follower-v0", ...)`` (the env module loads lazily)."""
+    import gymnasium
+
+    if "formation_env/Follower-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id="formation_env/Follower-v0", entry_point="formation_env.single:FollowerEnv"
+        )
+
+
+_register()
+
+_LAZY = {
+    "parallel_env": "formation_env.env",
+    "env": "formation_env.env",
+    "raw_env": "formation_env.env",
+    "make_vec_env": "formation_env.vector",
+}
+
+
+def __getattr__(name: str):
+    """The RL faces import PettingZoo / SB3 only when asked for."""
+    if name in _LAZY:
+        from importlib import import_module
+
+        return getattr(import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'formation_env' has no attribute {name!r}")
+
+
 __all__ = [
     "BatchSim",
+    "env",
+    "make_vec_env",
+    "parallel_env",
+    "raw_env",
     "FollowerStart",
     "Friction",
     "FrictionPatch",

@@ -53,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     rep.set_defaults(func=_reproduce)
     sub.add_parser("scenarios", help="list the scenario presets").set_defaults(func=_scenarios)
     sub.add_parser("baselines", help="list the baseline policies").set_defaults(func=_baselines)
+    from formation_env import render_cli  # cheap: loads nothing heavy until the command runs
+
+    render_cli.add_parser(sub)
     args = parser.parse_args(argv)
     return args.func(args)
 

@@ -117,3 +117,105 @@ def formation_view(sim: BatchSim) -> FormationView:
         mu=sim.mu.copy(),
         offset=look_ahead_offset(sim.plant, s.robot),
     )
+
+
+# --- the follower observation vector of the RL faces -----------------------------------------
+OBSERVATION_FIELDS: tuple[tuple[str, str], ...] = (
+    ("distance_error", "e_l = l − l_d, m"),
+    ("bearing_error", "e_ψ = wrap(ψ − ψ_d), rad"),
+    ("distance_rate", "l̇, m/s"),
+    ("bearing_rate", "ψ̇, rad/s"),
+    ("sin_relative_heading", "sin γ, γ = θ_K + ψ − θ_j"),
+    ("cos_relative_heading", "cos γ"),
+    ("forward_speed", "own v0, m/s"),
+    ("turn_rate", "own φ̇, rad/s"),
+    ("lateral_velocity", "own η̇ at P0, m/s (0 without slip)"),
+    ("wheel_speed_right", "ω1, rad/s (0 on the kinematic plant)"),
+    ("wheel_speed_left", "ω2, rad/s (0 on the kinematic plant)"),
+    ("leader_speed", "direct leader's v0 (broadcast), m/s"),
+    ("leader_turn_rate", "direct leader's φ̇ (broadcast), rad/s"),
+    ("leader_acceleration_x", "direct leader's look-ahead acceleration, own frame x, m/s²"),
+    ("leader_acceleration_y", "… own frame y, m/s²"),
+    ("leader_turn_acceleration", "direct leader's φ̈ (broadcast), rad/s²"),
+)
+SLIP_FIELDS: tuple[tuple[str, str], ...] = (
+    ("slip_ratio_right", "sr1 (slip plant; 0 otherwise)"),
+    ("slip_ratio_left", "sr2"),
+    ("slip_angle", "sa, rad"),
+)
+MU_FIELD = (("mu_estimate", "μ under the robot (exact; add noise for an estimate)"),)
+
+
+def observation_fields(slip_signals: bool, mu_estimate: bool) -> tuple[tuple[str, str], ...]:
+    """(name, meaning and unit) of every entry of the follower observation, in order."""
+    return (
+        OBSERVATION_FIELDS
+        + (SLIP_FIELDS if slip_signals else ())
+        + (MU_FIELD if mu_estimate else ())
+    )
+
+
+def _in_frame(vectors: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """World vectors (..., 2) expressed in the frame of heading (...)."""
+    c, s = np.cos(heading), np.sin(heading)
+    return np.stack(
+        [c * vectors[..., 0] + s * vectors[..., 1], -s * vectors[..., 0] + c * vectors[..., 1]],
+        axis=-1,
+    )
+
+
+def follower_observations(
+    view: FormationView, slip_signals: bool = False, mu_estimate: bool = False
+) -> np.ndarray:
+    """(B, F, n) follower observations in each follower's own frame (see OBSERVATION_FIELDS)."""
+    from formation_env.dynamics.quantities import slip_angle, slip_ratios
+    from formation_env.geometry import wrap_angle
+
+    parents = view.parents[1:]
+    heading = view.heading[:, 1:]
+    rho = view.look_ahead[:, 1:] - view.look_ahead[:, parents]
+    rho_dot = view.look_ahead_velocity[:, 1:] - view.look_ahead_velocity[:, parents]
+    l = np.maximum(view.distance, 1e-9)
+    distance_rate = np.sum(rho * rho_dot, axis=-1) / l
+    bearing_rate = (rho[..., 0] * rho_dot[..., 1] - rho[..., 1] * rho_dot[..., 0]) / l**2
+    bearing_rate = bearing_rate - view.turn_rate[:, parents]
+    normal = np.stack([-np.sin(heading), np.cos(heading)], axis=-1)
+    lateral = np.sum(view.velocity[:, 1:] * normal, axis=-1)
+    if view.plant != "kinematic":
+        lateral = lateral - view.robot.com_offset * view.turn_rate[:, 1:]
+    leader_acc = _in_frame(view.look_ahead_acceleration[:, parents], heading)
+    columns = [
+        view.distance - view.desired_distance,
+        wrap_angle(view.bearing - view.desired_bearing),
+        distance_rate,
+        bearing_rate,
+        np.sin(view.relative_heading),
+        np.cos(view.relative_heading),
+        view.forward_speed[:, 1:],
+        view.turn_rate[:, 1:],
+        lateral,
+        view.wheel_speeds[:, 1:, 0],
+        view.wheel_speeds[:, 1:, 1],
+        view.forward_speed[:, parents],
+        view.turn_rate[:, parents],
+        leader_acc[..., 0],
+        leader_acc[..., 1],
+        view.turn_acceleration[:, parents],
+    ]
+    if slip_signals:
+        if view.plant == "slip":
+            state = np.concatenate(
+                [view.position[:, 1:], heading[..., None], view.velocity[:, 1:],
+                 view.turn_rate[:, 1:, None], view.wheel_speeds[:, 1:]], axis=-1,
+            )  # fmt: skip
+            ratios = slip_ratios(state, view.robot, view.traction)
+            columns += [
+                ratios[..., 0],
+                ratios[..., 1],
+                slip_angle(state, view.robot, view.traction),
+            ]
+        else:
+            columns += [np.zeros_like(lateral)] * 3
+    if mu_estimate:
+        columns.append(view.mu[:, 1:])
+    return np.stack(columns, axis=-1)

@@ -1,0 +1,235 @@
+"""PettingZoo faces: ``parallel_env`` (ParallelEnv), ``env`` (AEC) and ``raw_env``."""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import wrappers
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from formation_env.episode import EnvConfig, FormationEpisodes, split_overrides
+from formation_env.presets import get as get_scenario
+from formation_env.scenario import Scenario
+
+
+class FormationParallelEnv(ParallelEnv):
+    """Leader-follower formation control of wheeled robots, one agent per follower.
+
+    ## Description
+    A scripted leader (robot 0, a baseline named by the scenario's ``leader_policy``) follows a
+    path; each follower ``follower_j`` (robot j + 1) keeps its distance l and bearing ψ to its
+    direct leader at (l_d, ψ_d) (SPEC §3, §7). Plants: kinematic unicycle, dynamic without slip,
+    dynamic with Pacejka wheel slip (the scenario's ``plant``). One environment step is one
+    control step of the scenario (its ``sim.control_dt``; physics substeps inside).
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)`` per agent. ``action_type="torque"``: (τ_right, τ_left) / τ_max;
+    ``"unicycle"``: (v / v_max, ω / ω_max), tracked by the inner wheel-speed PI loop on the
+    dynamic plants (the kinematic plant takes only "unicycle"). Finite values outside [−1, 1]
+    are clipped; NaN/inf raise ``ValueError`` naming the agent, before any state changes.
+
+    ## Observation Space
+    ``Box(-1e6, 1e6, (n,), float32)`` per agent, in the follower's own frame
+    (``formation_env.observe.OBSERVATION_FIELDS``):
+
+    | index | observation | unit |
+    |-------|-------------|------|
+    | 0 | e_l = l − l_d | m |
+    | 1 | e_ψ = wrap(ψ − ψ_d) | rad |
+    | 2 | l̇ | m/s |
+    | 3 | ψ̇ | rad/s |
+    | 4 | sin γ (γ = θ_K + ψ − θ_j) | — |
+    | 5 | cos γ | — |
+    | 6 | own forward speed v0 | m/s |
+    | 7 | own turn rate φ̇ | rad/s |
+    | 8 | own lateral velocity η̇ at the axle (0 without slip) | m/s |
+    | 9 | right wheel speed ω1 (0 on the kinematic plant) | rad/s |
+    | 10 | left wheel speed ω2 | rad/s |
+    | 11 | direct leader's forward speed (broadcast) | m/s |
+    | 12 | direct leader's turn rate | rad/s |
+    | 13 | direct leader's look-ahead acceleration, own-frame x | m/s² |
+    | 14 | … own-frame y | m/s² |
+    | 15 | direct leader's turn acceleration | rad/s² |
+    | 16–18 | slip ratios right, left and slip angle (``slip_signals=True``) | —, —, rad |
+    | last | μ under the robot (``mu_estimate=True``) | — |
+
+    ``observation_noise`` adds seeded Gaussian noise, ``observation_delay`` delays by whole
+    control steps. Observations are always finite (clipped to ±1e6).
+
+    ## Rewards
+    Per follower j and step: −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² with d_P the formation's
+    size-and-shape Procrustes distance (m) and u the normalised action; defaults
+    w_p = 1, w_l = 0.5, w_ψ = 0.5, w_u = 0.01 (``reward=RewardWeights(...)``);
+    ``team_reward=True`` gives every follower the mean. ``info["reward_terms"]`` has each term.
+
+    ## Starting State
+    The scenario's initial poses (randomised per reset for a scenario with ``randomization``).
+
+    ## Episode End
+    Truncation after the scenario's ``max_steps``. Termination (all agents) when the formation
+    is broken (d_P above ``formation_broken_distance``, default 10 m), on collision (robot discs
+    of ``collision_radius`` overlap), or on numerical divergence; ``info["termination"]`` says
+    which ("formation_broken", "collision", "diverged"; None otherwise).
+
+    ## Arguments
+    ``parallel_env(scenario="paper_b_mu03", render_mode=None, **overrides)``: a preset name, a
+    .yaml/.json file or a ``Scenario``; overrides are Scenario fields (e.g. ``episode_length``)
+    or ``EnvConfig`` fields (``action_type``, ``reward``, ``team_reward``, ``slip_signals``,
+    ``mu_estimate``, ``observation_noise``, ``observation_delay``, ``leader_policy``), or
+    ``max_cycles`` (the episode length in steps, PettingZoo's name). Unknown names raise
+    ``ValueError`` listing the valid ones.
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    metadata = {
+        "name": "formation_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 25,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper_b_mu03",
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        base = get_scenario(scenario) if isinstance(scenario, str) else scenario
+        max_cycles = overrides.pop("max_cycles", None)
+        if max_cycles is not None:  # PettingZoo's name for the episode length in steps
+            overrides.setdefault("episode_length", max_cycles * base.sim.control_dt)
+        scenario_changes, config = split_overrides(overrides)
+        self.scenario = base.replace(**scenario_changes) if scenario_changes else base
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode = {render_mode!r} is not one of {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+        self.episodes = FormationEpisodes(self.scenario, 1, EnvConfig(**config))
+        self.possible_agents = [f"follower_{j}" for j in range(self.scenario.num_followers)]
+        self.agents: list[str] = []
+        self._renderer = None
+        n = self.episodes.observation_size
+        self._observation_space = spaces.Box(-1e6, 1e6, (n,), np.float32)
+        self._action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        sim = self.episodes.sim
+        # finite: the simulator freezes a formation beyond its divergence limits (1e5 m, 1e4 m/s)
+        self._state_space = spaces.Box(
+            -1e9, 1e9, (int(np.prod(sim.state.shape[1:])),), dtype=np.float32
+        )
+
+    @functools.cache  # noqa: B019 (the same space object every call)
+    def observation_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._observation_space
+
+    @functools.cache  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Box:
+        self._check_agent(agent)
+        return self._action_space
+
+    @property
+    def state_space(self) -> spaces.Box:
+        return self._state_space
+
+    def _check_agent(self, agent: str) -> None:
+        if agent not in self.possible_agents:
+            raise ValueError(f"unknown agent {agent!r}; agents: {self.possible_agents}")
+
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        observations = self.episodes.reset(seed=seed)[0]
+        self.agents = list(self.possible_agents)
+        if self._renderer is not None:
+            self._renderer.reset()
+        infos = {
+            a: {"procrustes": float(self.episodes.sim.shape_distortion()[0])} for a in self.agents
+        }
+        return {a: observations[j] for j, a in enumerate(self.agents)}, infos
+
+    def step(self, actions: dict[str, np.ndarray]):
+        if not self.agents:  # after the end: nothing lives (PettingZoo convention)
+            return {}, {}, {}, {}, {}
+        unknown = sorted(set(actions) - set(self.agents))
+        if unknown:
+            raise ValueError(f"actions for unknown or finished agent(s) {unknown}")
+        missing = sorted(set(self.agents) - set(actions))
+        if missing:
+            raise ValueError(f"missing actions for agent(s) {missing}")
+        batch = np.zeros((1, len(self.possible_agents), 2))
+        for j, agent in enumerate(self.possible_agents):
+            action = np.asarray(actions[agent], dtype=float)
+            if action.shape != (2,):
+                raise ValueError(f"action of {agent} has shape {action.shape}; expected (2,)")
+            batch[0, j] = action
+        self.episodes.check_actions(batch, self.possible_agents)
+        result = self.episodes.step(batch)
+        info = result.infos[0]
+        terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
+        agents = self.agents
+        obs = {a: result.observations[0, j] for j, a in enumerate(agents)}
+        rewards = {a: float(result.rewards[0, j]) for j, a in enumerate(agents)}
+        terminations = {a: terminated for a in agents}
+        truncations = {a: truncated and not terminated for a in agents}
+        infos = {
+            a: {
+                "procrustes": info["procrustes"],
+                "distance_error": float(info["distance_error"][j]),
+                "bearing_error": float(info["bearing_error"][j]),
+                "reward_terms": {k: float(v[j]) for k, v in info["reward_terms"].items()},
+                "termination": info["termination"],
+                "time": info["time"],
+            }
+            for j, a in enumerate(agents)
+        }
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        """The global state: every robot's plant state, leader first, flattened (SI units)."""
+        return self.episodes.sim.state[0].reshape(-1).astype(np.float32)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        from formation_env import render
+
+        if self._renderer is None:
+            self._renderer = render.Renderer(self.scenario)
+        frame = self._renderer.frame(self.episodes.sim, 0)
+        if self.render_mode == "rgb_array":
+            return frame
+        if not hasattr(self, "_window"):
+            self._window = render.HumanWindow()
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        window = getattr(self, "_window", None)
+        if window is not None:
+            window.close()
+
+
+def parallel_env(scenario: str | Scenario = "paper_b_mu03", **kwargs: Any) -> FormationParallelEnv:
+    """The PettingZoo ParallelEnv (see :class:`FormationParallelEnv`)."""
+    return FormationParallelEnv(scenario, **kwargs)
+
+
+def raw_env(scenario: str | Scenario = "paper_b_mu03", **kwargs: Any):
+    """The AEC version, unwrapped (PettingZoo habit)."""
+    return parallel_to_aec(parallel_env(scenario, **kwargs))
+
+
+def env(scenario: str | Scenario = "paper_b_mu03", **kwargs: Any):
+    """The AEC version with PettingZoo's order enforcing."""
+    return wrappers.OrderEnforcingWrapper(raw_env(scenario, **kwargs))

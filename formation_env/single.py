@@ -1,0 +1,130 @@
+"""Gymnasium face: ONE learning follower; the leader and the other followers are scripted."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from formation_env.episode import EnvConfig, FormationEpisodes, split_overrides
+from formation_env.presets import get as get_scenario
+from formation_env.scenario import Scenario
+
+
+class FollowerEnv(gym.Env):
+    """``gymnasium.make("formation_env/Follower-v0", scenario=..., follower=0)``.
+
+    ## Description
+    The formation of :class:`formation_env.env.FormationParallelEnv`, seen by one follower
+    (``follower``, index into the followers); the leader runs the scenario's ``leader_policy``
+    and the other followers the baseline named ``teammates`` (default ``lpsi_io``, or
+    ``lpsi_kinematic`` on the kinematic plant).
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: normalised wheel torques (``action_type="torque"``) or
+    normalised (v, ω) commands (``"unicycle"``); finite values beyond are clipped, NaN/inf raise.
+
+    ## Observation Space
+    ``Box(-1e6, 1e6, (n,), float32)``: the follower observation whose table is in
+    :class:`formation_env.env.FormationParallelEnv` (16 entries, +3 with ``slip_signals``, +1
+    with ``mu_estimate``).
+
+    ## Rewards
+    −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² of this follower (``info["reward_terms"]``).
+
+    ## Starting State
+    The scenario's initial poses (randomised per reset where the scenario says so).
+
+    ## Episode End
+    Truncation at the scenario's episode length; termination when the formation is broken, on
+    collision or on divergence (``info["termination"]``).
+
+    ## Arguments
+    ``scenario`` (preset name, file or Scenario), ``follower``, ``teammates``, ``render_mode``,
+    and the overrides of ``parallel_env`` (Scenario fields and EnvConfig fields).
+
+    ## Version History
+    - v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper_b_mu03",
+        follower: int = 0,
+        teammates: str | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        base = get_scenario(scenario) if isinstance(scenario, str) else scenario
+        scenario_changes, config = split_overrides(overrides)
+        self.scenario = base.replace(**scenario_changes) if scenario_changes else base
+        if not 0 <= follower < self.scenario.num_followers:
+            raise ValueError(
+                f"follower = {follower!r} is outside [0, {self.scenario.num_followers})"
+            )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode = {render_mode!r} is not one of {self.metadata['render_modes']}"
+            )
+        if teammates is None:
+            teammates = "lpsi_kinematic" if self.scenario.plant == "kinematic" else "lpsi_io"
+        self.follower = follower
+        self.render_mode = render_mode
+        self.episodes = FormationEpisodes(
+            self.scenario, 1, EnvConfig(**config), learners=[follower], teammates=teammates
+        )
+        n = self.episodes.observation_size
+        self.observation_space = spaces.Box(-1e6, 1e6, (n,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._renderer = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        if seed is None and not hasattr(self, "_seeded"):
+            seed = int(self.np_random.integers(2**31))  # Gymnasium's seeding owns the stream
+        self._seeded = True
+        observations = self.episodes.reset(seed=seed)
+        if self._renderer is not None:
+            self._renderer.reset()
+        return observations[0, 0], {"procrustes": float(self.episodes.sim.shape_distortion()[0])}
+
+    def step(self, action: np.ndarray):
+        action = np.asarray(action, dtype=float)
+        if action.shape != (2,):
+            raise ValueError(f"action has shape {action.shape}; expected (2,)")
+        result = self.episodes.step(action[None, None, :])
+        info = dict(result.infos[0])
+        info["distance_error"] = float(info["distance_error"][0])
+        info["bearing_error"] = float(info["bearing_error"][0])
+        info["reward_terms"] = {k: float(v[0]) for k, v in info["reward_terms"].items()}
+        terminated = bool(result.terminated[0])
+        truncated = bool(result.truncated[0]) and not terminated
+        if self.render_mode == "human":
+            self.render()
+        return result.observations[0, 0], float(result.rewards[0, 0]), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        from formation_env import render
+
+        if self._renderer is None:
+            self._renderer = render.Renderer(self.scenario)
+        frame = self._renderer.frame(self.episodes.sim, 0)
+        if self.render_mode == "rgb_array":
+            return frame
+        if not hasattr(self, "_window"):
+            self._window = render.HumanWindow()
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        window = getattr(self, "_window", None)
+        if window is not None:
+            window.close()
