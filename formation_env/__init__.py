@@ -26,15 +26,17 @@ def _register() -> None:
 _register()
 
 _LAZY = {
-    "parallel_env": "formation_env.env",
-    "env": "formation_env.env",
-    "raw_env": "formation_env.env",
+    "parallel_env": "formation_env.pettingzoo_env",
+    "env": "formation_env.pettingzoo_env",
+    "raw_env": "formation_env.pettingzoo_env",
     "make_vec_env": "formation_env.vector",
 }
 
 
 def __getattr__(name: str):
-    """The RL faces import PettingZoo / SB3 only when asked for."""
+    """The RL faces import PettingZoo / SB3 only when asked for. (The PettingZoo module is
+    ``pettingzoo_env``, not ``env``: a submodule named ``env`` would shadow the ``env()``
+    function once imported.)"""
     if name in _LAZY:
         from importlib import import_module
 

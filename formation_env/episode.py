@@ -86,7 +86,8 @@ class StepResult(NamedTuple):
     rewards: np.ndarray  # (B, F)
     terminated: np.ndarray  # (B,) bool
     truncated: np.ndarray  # (B,) bool
-    infos: list[dict[str, Any]]  # one per formation
+    info: dict[str, Any]  # batched: procrustes (B,), distance_error, bearing_error (B, F),
+    # reward_terms {term: (B, F)}, termination (list of B reasons or None), time (B,)
 
 
 class FormationEpisodes:
@@ -234,20 +235,19 @@ class FormationEpisodes:
         }
         terminated = reasons["diverged"] | reasons["collision"] | reasons["formation_broken"]
         truncated = self.sim.steps >= s.max_steps
-        infos = []
-        for b in range(self.batch_size):
-            reason = next((name for name in TERMINATIONS if reasons[name][b]), None)
-            infos.append(
-                {
-                    "procrustes": float(procrustes[b]),
-                    "distance_error": distance_error[b].copy(),
-                    "bearing_error": bearing_error[b].copy(),
-                    "reward_terms": {k: v[b].copy() for k, v in terms.items()},
-                    "termination": reason,
-                    "time": float(self.sim.time[b]),
-                }
-            )
-        return StepResult(observations, rewards, terminated, truncated, infos)
+        termination: list[str | None] = [None] * self.batch_size
+        for name in reversed(TERMINATIONS):  # the first in TERMINATIONS wins
+            for b in np.flatnonzero(reasons[name]):
+                termination[b] = name
+        info = {
+            "procrustes": procrustes,
+            "distance_error": distance_error,
+            "bearing_error": bearing_error,
+            "reward_terms": terms,
+            "termination": termination,
+            "time": self.sim.time.copy(),
+        }
+        return StepResult(observations, rewards, terminated, truncated, info)
 
     def _collisions(self) -> np.ndarray:
         radius = self.scenario.collision_radius

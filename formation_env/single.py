@@ -17,7 +17,8 @@ class FollowerEnv(gym.Env):
     """``gymnasium.make("formation_env/Follower-v0", scenario=..., follower=0)``.
 
     ## Description
-    The formation of :class:`formation_env.env.FormationParallelEnv`, seen by one follower
+    The formation of :class:`formation_env.pettingzoo_env.FormationParallelEnv`, seen by one
+    follower
     (``follower``, index into the followers); the leader runs the scenario's ``leader_policy``
     and the other followers the baseline named ``teammates`` (default ``lpsi_io``, or
     ``lpsi_kinematic`` on the kinematic plant).
@@ -28,8 +29,8 @@ class FollowerEnv(gym.Env):
 
     ## Observation Space
     ``Box(-1e6, 1e6, (n,), float32)``: the follower observation whose table is in
-    :class:`formation_env.env.FormationParallelEnv` (16 entries, +3 with ``slip_signals``, +1
-    with ``mu_estimate``).
+    :class:`formation_env.pettingzoo_env.FormationParallelEnv` (16 entries, +3 with
+    ``slip_signals``, +1 with ``mu_estimate``).
 
     ## Rewards
     −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² of this follower (``info["reward_terms"]``).
@@ -99,10 +100,15 @@ class FollowerEnv(gym.Env):
         if action.shape != (2,):
             raise ValueError(f"action has shape {action.shape}; expected (2,)")
         result = self.episodes.step(action[None, None, :])
-        info = dict(result.infos[0])
-        info["distance_error"] = float(info["distance_error"][0])
-        info["bearing_error"] = float(info["bearing_error"][0])
-        info["reward_terms"] = {k: float(v[0]) for k, v in info["reward_terms"].items()}
+        batched = result.info
+        info = {
+            "procrustes": float(batched["procrustes"][0]),
+            "distance_error": float(batched["distance_error"][0, 0]),
+            "bearing_error": float(batched["bearing_error"][0, 0]),
+            "reward_terms": {k: float(v[0, 0]) for k, v in batched["reward_terms"].items()},
+            "termination": batched["termination"][0],
+            "time": float(batched["time"][0]),
+        }
         terminated = bool(result.terminated[0])
         truncated = bool(result.truncated[0]) and not terminated
         if self.render_mode == "human":

@@ -7,6 +7,11 @@ on) and ``info["TimeLimit.truncated"]`` (True when it ended by the time limit an
 termination), exactly as SB3 documents; that formation alone is reset and its slots return the
 first observation of the next episode. ``seed()`` seeds the next reset (SB3's ``PPO(seed=…)``
 relies on it).
+
+Slot infos are kept small (``procrustes``, ``termination`` and SB3's keys): at 4096 formations
+a dict of reward terms per slot would cost more than the physics. The batched step info —
+reward terms per (formation, follower), distance and bearing errors, d_P, termination reasons —
+is ``venv.last_info`` after every step.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ class FormationVecEnv(VecEnv):
             spaces.Box(-1.0, 1.0, (2,), np.float32),
         )
         self._actions: np.ndarray | None = None
+        self.last_info: dict[str, Any] = {}
 
     # --- VecEnv API -----------------------------------------------------------------------
     def reset(self) -> np.ndarray:
@@ -61,26 +67,22 @@ class FormationVecEnv(VecEnv):
         self._actions = None
         observations = result.observations.copy()
         done = result.terminated | result.truncated
-        infos: list[dict[str, Any]] = []
-        for b in range(self.num_formations):
-            info = result.infos[b]
-            for j in range(self.followers):
-                slot = {
-                    "procrustes": info["procrustes"],
-                    "distance_error": float(info["distance_error"][j]),
-                    "bearing_error": float(info["bearing_error"][j]),
-                    "reward_terms": {k: float(v[j]) for k, v in info["reward_terms"].items()},
-                    "termination": info["termination"],
-                    "formation": b,
-                    "follower": j,
-                }
-                if done[b]:
-                    slot["terminal_observation"] = observations[b, j].copy()
-                    slot["TimeLimit.truncated"] = bool(
-                        result.truncated[b] and not result.terminated[b]
-                    )
-                infos.append(slot)
+        info = result.info
+        self.last_info = info  # batched arrays, reward terms included (see the docstring)
+        # One small dict per slot (SB3 wants a list): Python scalars made once with tolist().
+        procrustes = np.repeat(info["procrustes"], self.followers).tolist()
+        termination = [reason for reason in info["termination"] for _ in range(self.followers)]
+        infos = [
+            {"procrustes": p, "termination": t}
+            for p, t in zip(procrustes, termination, strict=True)
+        ]
         if done.any():
+            time_limit = result.truncated & ~result.terminated
+            for b in np.flatnonzero(done):
+                for j in range(self.followers):
+                    slot = infos[b * self.followers + j]
+                    slot["terminal_observation"] = observations[b, j].copy()
+                    slot["TimeLimit.truncated"] = bool(time_limit[b])
             fresh = self.episodes.reset(mask=done)
             observations[done] = fresh[done]
         rewards = result.rewards.reshape(-1).astype(np.float32)

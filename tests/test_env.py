@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, state_test
 
-import formation_env.env as env_module
-from formation_env.env import env, parallel_env
+import formation_env.pettingzoo_env as env_module
+from formation_env.pettingzoo_env import env, parallel_env
 
 FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
 COMBINATIONS = [

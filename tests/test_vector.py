@@ -93,6 +93,16 @@ def test_vec_env_and_parallel_env_give_the_same_transitions():
         np.testing.assert_allclose(vrew, [prew[a] for a in penv.possible_agents], rtol=1e-6)
 
 
+def test_batched_step_info_carries_the_reward_terms():
+    venv = make_vec_env("paper_b_mu07", num_formations=2, **FAST)
+    venv.reset()
+    _, rewards, _, infos = venv.step(np.full((4, 2), 0.5))
+    terms = venv.last_info["reward_terms"]
+    assert set(terms) == {"procrustes", "distance", "bearing", "effort"}
+    np.testing.assert_allclose(rewards, sum(terms.values()).reshape(-1), rtol=1e-6)
+    assert infos[0]["procrustes"] == pytest.approx(venv.last_info["procrustes"][0])
+
+
 def test_attributes_and_methods():
     venv = make_vec_env("paper_b_mu07", num_formations=2, **FAST)
     assert venv.get_attr("num_followers") == [2] * 4

@@ -171,7 +171,7 @@ class FormationParallelEnv(ParallelEnv):
             batch[0, j] = action
         self.episodes.check_actions(batch, self.possible_agents)
         result = self.episodes.step(batch)
-        info = result.infos[0]
+        info = result.info
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         agents = self.agents
         obs = {a: result.observations[0, j] for j, a in enumerate(agents)}
@@ -180,12 +180,12 @@ class FormationParallelEnv(ParallelEnv):
         truncations = {a: truncated and not terminated for a in agents}
         infos = {
             a: {
-                "procrustes": info["procrustes"],
-                "distance_error": float(info["distance_error"][j]),
-                "bearing_error": float(info["bearing_error"][j]),
-                "reward_terms": {k: float(v[j]) for k, v in info["reward_terms"].items()},
-                "termination": info["termination"],
-                "time": info["time"],
+                "procrustes": float(info["procrustes"][0]),
+                "distance_error": float(info["distance_error"][0, j]),
+                "bearing_error": float(info["bearing_error"][0, j]),
+                "reward_terms": {k: float(v[0, j]) for k, v in info["reward_terms"].items()},
+                "termination": info["termination"][0],
+                "time": float(info["time"][0]),
             }
             for j, a in enumerate(agents)
         }
