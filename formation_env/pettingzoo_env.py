@@ -12,6 +12,7 @@ from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from formation_env.episode import EnvConfig, FormationEpisodes, split_overrides
+from formation_env.face_render import FaceRendering
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
 
@@ -106,15 +107,11 @@ class FormationParallelEnv(ParallelEnv):
             overrides.setdefault("episode_length", max_cycles * base.sim.control_dt)
         scenario_changes, config = split_overrides(overrides)
         self.scenario = base.replace(**scenario_changes) if scenario_changes else base
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode = {render_mode!r} is not one of {self.metadata['render_modes']}"
-            )
         self.render_mode = render_mode
         self.episodes = FormationEpisodes(self.scenario, 1, EnvConfig(**config))
         self.possible_agents = [f"follower_{j}" for j in range(self.scenario.num_followers)]
         self.agents: list[str] = []
-        self._renderer = None
+        self._rendering = FaceRendering(self.scenario, render_mode)
         n = self.episodes.observation_size
         self._observation_space = spaces.Box(-1e6, 1e6, (n,), np.float32)
         self._action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -147,8 +144,7 @@ class FormationParallelEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         observations = self.episodes.reset(seed=seed)[0]
         self.agents = list(self.possible_agents)
-        if self._renderer is not None:
-            self._renderer.reset()
+        self._rendering.reset()
         infos = {
             a: {"procrustes": float(self.episodes.sim.shape_distortion()[0])} for a in self.agents
         }
@@ -200,24 +196,10 @@ class FormationParallelEnv(ParallelEnv):
         return self.episodes.sim.state[0].reshape(-1).astype(np.float32)
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        from formation_env import render
-
-        if self._renderer is None:
-            self._renderer = render.Renderer(self.scenario)
-        frame = self._renderer.frame(self.episodes.sim, 0)
-        if self.render_mode == "rgb_array":
-            return frame
-        if not hasattr(self, "_window"):
-            self._window = render.HumanWindow()
-        self._window.show(frame)
-        return None
+        return self._rendering.render(self.episodes.sim)
 
     def close(self) -> None:
-        window = getattr(self, "_window", None)
-        if window is not None:
-            window.close()
+        self._rendering.close()
 
 
 def parallel_env(scenario: str | Scenario = "paper_b_mu03", **kwargs: Any) -> FormationParallelEnv:

@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from formation_env.episode import EnvConfig, FormationEpisodes, split_overrides
+from formation_env.face_render import FaceRendering
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
 
@@ -67,10 +68,6 @@ class FollowerEnv(gym.Env):
             raise ValueError(
                 f"follower = {follower!r} is outside [0, {self.scenario.num_followers})"
             )
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode = {render_mode!r} is not one of {self.metadata['render_modes']}"
-            )
         if teammates is None:
             teammates = "lpsi_kinematic" if self.scenario.plant == "kinematic" else "lpsi_io"
         self.follower = follower
@@ -81,7 +78,7 @@ class FollowerEnv(gym.Env):
         n = self.episodes.observation_size
         self.observation_space = spaces.Box(-1e6, 1e6, (n,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self._renderer = None
+        self._rendering = FaceRendering(self.scenario, render_mode)
 
     def reset(
         self, *, seed: int | None = None, options: dict | None = None
@@ -91,8 +88,7 @@ class FollowerEnv(gym.Env):
             seed = int(self.np_random.integers(2**31))  # Gymnasium's seeding owns the stream
         self._seeded = True
         observations = self.episodes.reset(seed=seed)
-        if self._renderer is not None:
-            self._renderer.reset()
+        self._rendering.reset()
         return observations[0, 0], {"procrustes": float(self.episodes.sim.shape_distortion()[0])}
 
     def step(self, action: np.ndarray):
@@ -116,21 +112,7 @@ class FollowerEnv(gym.Env):
         return result.observations[0, 0], float(result.rewards[0, 0]), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        from formation_env import render
-
-        if self._renderer is None:
-            self._renderer = render.Renderer(self.scenario)
-        frame = self._renderer.frame(self.episodes.sim, 0)
-        if self.render_mode == "rgb_array":
-            return frame
-        if not hasattr(self, "_window"):
-            self._window = render.HumanWindow()
-        self._window.show(frame)
-        return None
+        return self._rendering.render(self.episodes.sim)
 
     def close(self) -> None:
-        window = getattr(self, "_window", None)
-        if window is not None:
-            window.close()
+        self._rendering.close()
