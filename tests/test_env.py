@@ -70,6 +70,13 @@ def _equal(a, b):
     return a == b
 
 
+def test_the_librarys_seed_tests():
+    from pettingzoo.test import parallel_seed_test, seed_test
+
+    parallel_seed_test(lambda: parallel_env("random"), num_cycles=100)
+    seed_test(lambda: env("random"), num_cycles=100)
+
+
 def test_same_seed_same_transitions_over_1000_steps():
     assert _equal(_trace(5), _trace(5))
 
