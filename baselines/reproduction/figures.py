@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from formation_env.presets import get as get_scenario
+
 TRIANGLE_EVERY = 2.5
 """Seconds between the formation triangles drawn on the trajectories."""
 
@@ -32,7 +34,8 @@ def plot_paper_b(results: dict[str, dict[str, Any]], out_dir: Path) -> list[Path
         t = np.asarray(r["t"])
         points = np.asarray(r["positions"])  # (T, R, 2)
         desired = np.asarray(r["desired"])
-        ax.plot([-6, 10, 10], [0, 0, 60], color="0.8", lw=4, zorder=0, label="path")
+        path = get_scenario(r["scenario"]).make_path().sample(400, length=70.0)
+        ax.plot(path[:, 0], path[:, 1], color="0.8", lw=4, zorder=0, label="path")
         for j, color in enumerate(("k", "tab:blue", "tab:orange")):
             ax.plot(points[:, j, 0], points[:, j, 1], color=color, lw=1.2,
                     label="leader" if j == 0 else f"follower {j}")  # fmt: skip
