@@ -40,9 +40,6 @@ def pacejka_slope(slip, stiffness, shape, curvature, peak):
     return peak * shape * np.cos(shape * np.arctan(phi)) / (1.0 + phi * phi) * dphi
 
 
-pacejka_slope_compiled = njit(cache=True, inline="always")(pacejka_slope)
-
-
 def magic_formula(slip: np.ndarray | float, shape: TractionParams, peak: np.ndarray | float):
     """Traction force (N) at slip ratio or slip angle ``slip`` for peak force ``peak`` = D (N).
 
