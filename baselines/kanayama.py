@@ -30,7 +30,7 @@ import numpy as np
 
 from baselines.base import Policy
 from formation_env.observe import FormationView
-from formation_env.paths import Path
+from formation_env.paths import Path, PathPool
 from formation_env.paths import make as make_path
 
 _TWO_PI = 2.0 * math.pi
@@ -122,9 +122,9 @@ class Kanayama(Policy):
         if self.max_turn_rate == 0.0:
             raise ValueError(f"{owner}.max_turn_rate = 0 is outside the allowed range (0, 100]")
         if path is not None:
-            self.path: Path | None = make_path(path)
+            self.path: Path | PathPool | None = make_path(path)
         elif scenario is not None:
-            self.path = scenario.make_path()
+            self.path = scenario.make_path_pool()  # one entry per formation (path_index)
         else:
             self.path = None
         self.last_error: np.ndarray | None = None
@@ -142,7 +142,8 @@ class Kanayama(Policy):
         """(B, 1, 2) leader command (v m/s, ω rad/s), clipped to the leader bounds."""
         if self.path is None:
             self.reset(view)
-        ref = self.path.reference(view.time)
+        pool = self.path if isinstance(self.path, PathPool) else PathPool([self.path])
+        ref = pool.reference(view.time, view.path_index)
         reference = np.stack((ref.x, ref.y, ref.heading, ref.speed, ref.turn_rate), axis=-1)
         heading = view.heading[:, 0]
         point = view.position[:, 0]

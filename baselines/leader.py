@@ -45,14 +45,16 @@ class _PathFollower(Policy):
             raise ValueError(
                 f"{self.name}.min_alignment = {min_alignment!r} is outside the allowed range (0, 1]"
             )
-        spec = path if path is not None else scenario.path
-        self.path = spec if isinstance(spec, paths.Path) else paths.make(spec)
+        if path is not None:
+            self.path = paths.PathPool([path])
+        else:  # the scenario's path family, one entry per formation (view.path_index)
+            self.path = scenario.make_path_pool()
         self.min_alignment = min_alignment
         self.segment: np.ndarray | None = None
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         super().reset(view, mask)
-        start = self.path.query(view.look_ahead[:, 0]).segment
+        start = self.path.query(view.look_ahead[:, 0], index=view.path_index).segment
         if self.segment is None or mask is None:
             self.segment = start
         else:
@@ -64,8 +66,8 @@ class _PathFollower(Policy):
         if self.segment is None:
             self.reset(view)
         point, velocity = view.look_ahead[:, 0], view.look_ahead_velocity[:, 0]
-        self.segment = self.path.advance(point, self.segment)
-        q = self.path.query(point, self.segment)
+        self.segment = self.path.advance(point, self.segment, view.path_index)
+        q = self.path.query(point, self.segment, view.path_index)
         tangent, normal = models.unit(q.heading), models.normal(q.heading)
         along = dot(tangent, velocity)
         shrink = 1.0 - q.curvature * q.lateral

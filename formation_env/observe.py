@@ -48,6 +48,7 @@ class FormationView:
     desired_distance: np.ndarray  # (F,) l_d, m
     desired_bearing: np.ndarray  # (F,) ψ_d, rad
     leader_speed: np.ndarray  # (B,) the leader's desired speed, m/s
+    path_index: np.ndarray  # (B,) entry of the scenario's path family the leader follows
     applied_torque: np.ndarray  # (B, R, 2) N·m, mean over the last control step
     last_action: np.ndarray  # (B, R, 2) the last actions after clipping
     # --- the model a model-based controller may know -------------------------------------
@@ -110,6 +111,7 @@ def formation_view(sim: BatchSim) -> FormationView:
         desired_distance=np.asarray(s.desired_distance, dtype=float),
         desired_bearing=np.asarray(s.desired_bearing, dtype=float),
         leader_speed=sim.leader_speed.copy(),
+        path_index=sim.path_index.copy(),
         applied_torque=held.copy(),
         last_action=sim.last_action.copy(),
         robot=s.robot,

@@ -39,6 +39,37 @@ _PAPER_A = dict(
 )
 
 
+def path_family(spline_seeds: range, turn_angles: tuple[float, ...], corner: float) -> tuple:
+    """The leader path family as data: seeded random splines and L-shapes with the given
+    corner angles (rad, left positive), all starting at the origin heading +x."""
+    splines = tuple({"name": "random_spline", "seed": seed} for seed in spline_seeds)
+    corners = tuple(
+        {"name": "l_shape", "corner": corner, "turn_angle": angle} for angle in turn_angles
+    )
+    return splines + corners
+
+
+TRAINING_PATHS = path_family(range(0, 16), (0.4, -0.4, 0.7, -0.7, 1.0, -1.0, 1.3, -1.3), 10.0)
+"""Training: spline seeds 0–15 and L corners of ±0.4, ±0.7, ±1.0, ±1.3 rad at x = 10 m."""
+HELD_OUT_PATHS = path_family(range(1000, 1016), (0.55, -0.55, 0.85, -0.85, 1.15, -1.15), 12.0)
+"""Held out (disjoint): spline seeds 1000–1015 and L corners of ±0.55, ±0.85, ±1.15 rad at
+x = 12 m."""
+
+_TRAINING_RANDOMIZATION = dict(
+    mu_range=(0.25, 0.8),
+    leader_speed_range=(1.0, 2.5),
+    mass_scale=0.1,
+    position_noise=0.5,
+    heading_noise=0.1,
+)
+_FAMILY = dict(
+    plant="slip",
+    sim=SimParams(physics_dt=1e-3, control_dt=0.02),
+    friction=Friction(mu=0.5),
+    path={"name": "random_spline", "seed": 0},
+)
+
+
 def _presets() -> dict[str, Scenario]:
     return {
         "paper_b_no_slip": Scenario(name="paper_b_no_slip", plant="rigid", **_PAPER_B),
@@ -67,16 +98,13 @@ def _presets() -> dict[str, Scenario]:
         ),
         "random": Scenario(
             name="random",
-            plant="slip",
-            sim=SimParams(physics_dt=1e-3, control_dt=0.02),
-            friction=Friction(mu=0.5),
-            randomization=Randomization(
-                mu_range=(0.25, 0.8),
-                leader_speed_range=(1.0, 2.5),
-                mass_scale=0.1,
-                position_noise=0.5,
-                heading_noise=0.1,
-            ),
+            randomization=Randomization(paths=TRAINING_PATHS, **_TRAINING_RANDOMIZATION),
+            **_FAMILY,
+        ),
+        "held_out": Scenario(
+            name="held_out",
+            randomization=Randomization(paths=HELD_OUT_PATHS, **_TRAINING_RANDOMIZATION),
+            **_FAMILY,
         ),
     }
 
@@ -87,7 +115,8 @@ DESCRIPTIONS = {
     "paper_b_mu03": "paper B examples 3-4 (B3, B4): wheel slip, mu = 0.3",
     "paper_a_case1": "paper A case 1 (A1, A3): 3 kinematic followers, distinct starts, one slot",
     "paper_a_case2": "paper A case 2 (A2): 3 kinematic followers, one start, distinct slots",
-    "random": "training family: slip plant, mu, leader speed, masses and starts randomised",
+    "random": "training family: slip plant; mu 0.25-0.8, leader path, speed, masses, starts drawn",
+    "held_out": "test family: as random, on a disjoint set of leader paths (evaluate on this)",
 }
 
 

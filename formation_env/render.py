@@ -100,11 +100,12 @@ def _font():
     return _FONT
 
 
-def path_polyline(scenario: Scenario, spacing: float = 0.1) -> np.ndarray:
-    """(n, 2) points of the leader's path (m): one lap / the whole curve of a finite path, and
-    for an infinite path the stretch the reference travels over the episode (at least the
-    path's default plotting stretch), sampled every ``spacing`` metres or so."""
-    path = scenario.make_path()
+def path_polyline(scenario: Scenario, spacing: float = 0.1, index: int = 0) -> np.ndarray:
+    """(n, 2) points of the leader's path (m) (entry ``index`` of the path family): one lap /
+    the whole curve of a finite path, and for an infinite path the stretch the reference
+    travels over the episode (at least the path's default plotting stretch), sampled every
+    ``spacing`` metres or so."""
+    path = scenario.make_path(index)
     default = path.sample(500)
     default_length = float(np.hypot(*np.diff(default, axis=0).T).sum())
     if math.isfinite(path.length):
@@ -162,6 +163,7 @@ class Renderer:
         self.window = float(window)
         self.trail_length = int(trail_length)
         self.path = path_polyline(scenario)
+        self._path_index = 0
         robot = scenario.robot
         self._half_axle = robot.half_axle
         self._wheel_radius = robot.wheel_radius
@@ -293,6 +295,12 @@ class Renderer:
             raise ValueError(
                 f"Renderer.frame: formation = {formation!r} is outside [0, {sim.batch_size})"
             )
+        index = int(sim.path_index[formation])
+        if index != self._path_index:  # this formation follows another path of the family
+            self.path, self._path_index = path_polyline(self.scenario, index=index), index
+            start = self.scenario.leader_start[:2]
+            self._bounds = self._padded_bounds(np.vstack([self.path, start]))
+            self._background = None
         state = sim.state[formation]
         look_ahead = sim.look_ahead_points()[formation]
         desired = sim.desired_points()[formation]

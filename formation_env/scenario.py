@@ -103,8 +103,22 @@ class Randomization:
     """Std of the Gaussian offset added to each follower's initial position, m."""
     heading_noise: float = 0.0
     """Std of the Gaussian offset added to each follower's initial heading, rad."""
+    paths: tuple[dict[str, Any], ...] | None = None
+    """The leader path family: path specs (:func:`formation_env.paths.make`), one drawn
+    uniformly per formation at every reset; each must start at the scenario's
+    ``leader_start`` heading along it (``random_spline`` and ``l_shape`` start at the
+    origin heading +x). None: the scenario's ``path``."""
 
     def __post_init__(self) -> None:
+        if self.paths is not None:
+            from formation_env import paths as path_module
+
+            specs = tuple({"name": p} if isinstance(p, str) else dict(p) for p in self.paths)
+            if not specs:
+                _fail("Randomization", "paths", self.paths, "a non-empty list of path specs")
+            for spec in specs:
+                path_module.make(spec)  # validates names, keywords and values
+            object.__setattr__(self, "paths", specs)
         for name, low_bound in (("mu_range", 0.0), ("leader_speed_range", -100.0)):
             value = getattr(self, name)
             if value is None:
@@ -258,11 +272,24 @@ class Scenario:
             raise ValueError(f"Scenario: unknown field(s) {unknown}; valid fields: {sorted(valid)}")
         return dataclasses.replace(self, **changes)
 
-    def make_path(self):
-        """The leader's path object (see :mod:`formation_env.paths`)."""
+    @property
+    def path_specs(self) -> tuple[dict[str, Any], ...]:
+        """The leader's path family: ``randomization.paths`` or just ``(path,)``."""
+        rand = self.randomization
+        return rand.paths if rand is not None and rand.paths is not None else (self.path,)
+
+    def make_path(self, index: int = 0):
+        """The leader's path object (see :mod:`formation_env.paths`): entry ``index`` of the
+        path family (``BatchSim.path_index`` says which one each formation follows)."""
         from formation_env import paths
 
-        return paths.make(self.path)
+        return paths.make(self.path_specs[index])
+
+    def make_path_pool(self):
+        """All paths of the family as a :class:`formation_env.paths.PathPool`."""
+        from formation_env import paths
+
+        return paths.PathPool(self.path_specs)
 
     # --- serialisation --------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

@@ -73,6 +73,8 @@ class BatchSim:
         )
         self.base_mu = np.full(self.batch_size, scenario.friction.mu)
         self.leader_speed = np.full(self.batch_size, scenario.leader_speed)
+        self.path_index = np.zeros(self.batch_size, dtype=np.int64)
+        """(B,) which entry of the scenario's path family each formation's leader follows."""
         self.mu = np.full(shape, scenario.friction.mu)
         self._mu_varies = bool(scenario.friction.patches)
         self._step_function = (
@@ -164,10 +166,13 @@ class BatchSim:
         self.params[index] = nominal
         self.base_mu[index] = s.friction.mu
         self.leader_speed[index] = s.leader_speed
+        self.path_index[index] = 0
         rand = s.randomization
         if rand is None:
             return
         n = index.size
+        if rand.paths is not None and len(rand.paths) > 1:
+            self.path_index[index] = self.rng.integers(0, len(rand.paths), size=n)
         if rand.mu_range is not None:
             self.base_mu[index] = self.rng.uniform(*rand.mu_range, size=n)
         if rand.leader_speed_range is not None:

@@ -16,6 +16,7 @@ from .circle import CirclePath
 from .figure_eight import FigureEightPath
 from .lines import LShapePath, PolylinePath, StraightPath
 from .parametric import ParametricPath
+from .pool import PathPool
 from .registry import PATHS, available, make, parameters
 from .sinusoid import SinusoidPath
 from .spline import RandomSplinePath
@@ -27,6 +28,7 @@ __all__ = [
     "LShapePath",
     "ParametricPath",
     "Path",
+    "PathPool",
     "PathQuery",
     "PolylinePath",
     "RandomSplinePath",

@@ -7,6 +7,8 @@ T_k and has arc length s_k at its start (s_0 = 0 at vertex 0).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .base import Path, PathQuery, Reference, check_real, wrap_angle
@@ -138,21 +140,33 @@ class LShapePath(PolylinePath):
 
     Segment 0 is the line y = 0 (arc length s = x), segment 1 the line x = corner
     (s = corner + y). The switch rule: 0 -> 1 once the point's x has passed ``corner``.
+    ``turn_angle`` generalises the corner (the training family's "L with a random corner
+    angle"): segment 1 leaves (corner, 0) along heading ``turn_angle`` (left positive);
+    the default π/2 is paper B's L.
     """
 
     name = "l_shape"
-    description = "paper B's L: y = 0 in +x to (corner, 0), then x = corner in +y"
+    description = "paper B's L: y = 0 in +x to (corner, 0), then turn by turn_angle (pi/2)"
 
-    def __init__(self, corner: float = 10.0, reference_speed: float = 2.5) -> None:
-        """Arguments: ``corner`` x of the corner (m, > 0), ``reference_speed`` (m/s, > 0)."""
+    def __init__(
+        self, corner: float = 10.0, reference_speed: float = 2.5, turn_angle: float = math.pi / 2
+    ) -> None:
+        """Arguments: ``corner`` x of the corner (m, > 0), ``reference_speed`` (m/s, > 0),
+        ``turn_angle`` heading of the second segment (rad, in [-3π/4, 3π/4], not 0)."""
         super().__init__(
             corner=check_real(self.name, "corner", corner, 0.0, 1e4, low_open=True),
             reference_speed=check_real(
                 self.name, "reference_speed", reference_speed, 0.0, 100.0, low_open=True
             ),
+            turn_angle=check_real(self.name, "turn_angle", turn_angle, -2.36, 2.36),
         )
-        corner = self._kwargs["corner"]
-        self._set_vertices(np.array([[0.0, 0.0], [corner, 0.0], [corner, corner]]))
+        if self._kwargs["turn_angle"] == 0.0:
+            raise ValueError(f"{self.name}.turn_angle = 0.0 is not allowed (no corner)")
+        corner, angle = self._kwargs["corner"], self._kwargs["turn_angle"]
+        end = [corner + corner * math.cos(angle), corner * math.sin(angle)]
+        if angle == math.pi / 2:  # paper B's L, exactly
+            end = [corner, corner]
+        self._set_vertices(np.array([[0.0, 0.0], [corner, 0.0], end]))
 
     def _default_sample_length(self, length: float | None) -> float:
         # Segment 1 is sampled as long as segment 0.

@@ -1,0 +1,83 @@
+"""A pool of paths with one path per formation: the training family's "leader path family".
+
+``PathPool(paths)`` answers the same vectorised queries as a single :class:`Path`, with an extra
+``index`` (B,) saying which pool entry each formation follows (``BatchSim.path_index``, drawn
+at every reset from ``Randomization.paths``). A pool of one path costs nothing extra.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .base import Path, PathQuery, Reference
+from .registry import make
+
+
+class PathPool:
+    """Paths (or specs for :func:`make`) indexed per formation; points are (B, 2)."""
+
+    def __init__(self, paths: Sequence[Path | dict[str, Any] | str]) -> None:
+        if len(paths) == 0:
+            raise ValueError("PathPool needs at least one path")
+        self.paths = [make(p) for p in paths]
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def _groups(self, index: np.ndarray | None, batch: int):
+        if len(self.paths) == 1 or index is None:
+            yield self.paths[0], slice(None)
+            return
+        index = np.asarray(index)
+        for k in np.unique(index):
+            yield self.paths[int(k)], np.flatnonzero(index == k)
+
+    def query(
+        self, points: np.ndarray, segment: np.ndarray | None = None, index: np.ndarray | None = None
+    ) -> PathQuery:
+        """Closest-point query of formation b's point (B, 2) on path ``index[b]``."""
+        points = np.asarray(points, dtype=float)
+        groups = list(self._groups(index, points.shape[0]))
+        if len(groups) == 1:
+            return groups[0][0].query(points, segment)
+        batch = points.shape[0]
+        out = PathQuery(
+            lateral=np.empty(batch),
+            heading=np.empty(batch),
+            curvature=np.empty(batch),
+            arc_length=np.empty(batch),
+            segment=np.empty(batch, dtype=np.int64),
+            closest=np.empty((batch, 2)),
+        )
+        for path, rows in groups:
+            part = path.query(points[rows], None if segment is None else segment[rows])
+            for name, value in part._asdict().items():
+                getattr(out, name)[rows] = value
+        return out
+
+    def advance(
+        self, points: np.ndarray, segment: np.ndarray, index: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The segment-switching rule per formation (see :meth:`Path.advance`)."""
+        points = np.asarray(points, dtype=float)
+        segment = np.asarray(segment, dtype=np.int64)
+        out = segment.copy()
+        for path, rows in self._groups(index, points.shape[0]):
+            out[rows] = path.advance(points[rows], segment[rows])
+        return out
+
+    def reference(self, t: np.ndarray, index: np.ndarray | None = None) -> Reference:
+        """Time-parametrised reference at per-formation times ``t`` (B,)."""
+        times = np.asarray(t, dtype=float)
+        groups = list(self._groups(index, times.shape[0]))
+        if len(groups) == 1:
+            return groups[0][0].reference(times)
+        fields = {name: np.empty(times.shape) for name in Reference._fields}
+        for path, rows in groups:
+            part = path.reference(times[rows])
+            for name, value in part._asdict().items():
+                fields[name][rows] = value
+        return Reference(**fields)

@@ -1,0 +1,67 @@
+"""The leader path family: per-formation paths drawn at reset (domain randomisation as data)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import baselines
+from baselines.rollout import rollout
+from formation_env import paths, presets
+from formation_env.scenario import Randomization
+from formation_env.sim import BatchSim
+
+
+def test_l_shape_turn_angle_generalises_paper_b_l():
+    assert paths.make({"name": "l_shape", "turn_angle": math.pi / 2}) == paths.make("l_shape")
+    angle = 0.7
+    path = paths.make({"name": "l_shape", "corner": 10.0, "turn_angle": angle})
+    far = np.array([10.0, 0.0]) + 20.0 * np.array([math.cos(angle), math.sin(angle)])
+    q = path.query(far[None], segment=np.array([1]))
+    assert q.heading[0] == pytest.approx(angle)
+    assert q.lateral[0] == pytest.approx(0.0, abs=1e-12)
+    assert q.arc_length[0] == pytest.approx(30.0)
+    with pytest.raises(ValueError, match="turn_angle"):
+        paths.make({"name": "l_shape", "turn_angle": 3.0})
+
+
+def test_pool_query_equals_each_paths_own_query():
+    specs = presets.TRAINING_PATHS[:2] + presets.TRAINING_PATHS[-2:]
+    pool = paths.PathPool(specs)
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-5, 25, (40, 2))
+    index = rng.integers(0, len(specs), 40)
+    q = pool.query(points, index=index)
+    for b in range(40):
+        own = paths.make(specs[index[b]]).query(points[b : b + 1])
+        assert q.lateral[b] == own.lateral[0]
+        assert q.heading[b] == own.heading[0]
+
+
+def test_bad_path_family_names_the_field():
+    with pytest.raises(ValueError, match="unknown path name"):
+        Randomization(paths=({"name": "zigzag"},))
+    with pytest.raises(ValueError, match="Randomization.paths"):
+        Randomization(paths=())
+
+
+def test_training_and_held_out_families_are_disjoint():
+    train = {repr(sorted(p.items())) for p in presets.get("random").path_specs}
+    test = {repr(sorted(p.items())) for p in presets.get("held_out").path_specs}
+    assert len(train) == len(presets.TRAINING_PATHS) and not train & test
+
+
+def test_each_leader_follows_its_own_drawn_path():
+    scenario = presets.get("random").replace(episode_length=8.0)
+    sim = BatchSim(scenario, batch_size=16, seed=3)
+    drawn = sim.path_index.copy()
+    assert len(set(drawn.tolist())) > 3  # formations got different paths
+    assert (BatchSim(scenario, batch_size=16, seed=3).path_index == drawn).all()
+    leader = baselines.make("leader_io", scenario=scenario)
+    trajectory = rollout(scenario, leader, baselines.make("lpsi_io"), batch_size=16, seed=3)
+    end = trajectory.look_ahead[-1, :, 0]
+    pool = scenario.make_path_pool()
+    own = np.abs(pool.query(end, index=drawn).lateral)
+    assert own.max() < 1.0 and np.median(own) < 0.05  # each leader is on ITS path
+    first = np.abs(pool.query(end, index=np.zeros(16, dtype=int)).lateral)
+    assert first.max() > 2.0  # ... which is not the first path of the family for all
