@@ -56,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     from formation_env import render_cli  # cheap: loads nothing heavy until the command runs
 
     render_cli.add_parser(sub)
+    from train import cli as train_cli  # its commands need the `train` extra only when run
+
+    train_cli.add_parsers(sub)
     args = parser.parse_args(argv)
     return args.func(args)
 

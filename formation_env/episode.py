@@ -46,6 +46,13 @@ class EnvConfig:
     """Observations are this many control steps old."""
     leader_policy: str | None = None
     """Baseline driving the leader; None: the scenario's ``leader_policy``."""
+    residual: str | None = None
+    """Residual learning: the learners' actions are ADDED to this follower baseline's action
+    (``action_scale`` × action + the baseline's torque or command); the action type is the
+    baseline's. None: the actions alone drive the followers."""
+    action_delay: int = 0
+    """Actuation delay: the learners' commands reach the plant this many control steps late
+    (the delay line starts filled with the first command of the episode)."""
 
     def __post_init__(self) -> None:
         if self.action_type is not None and self.action_type not in ACTION_TYPES:
@@ -58,10 +65,10 @@ class EnvConfig:
             raise ValueError(
                 f"EnvConfig.observation_noise = {self.observation_noise!r} is outside [0, inf)"
             )
-        if not (isinstance(self.observation_delay, int) and 0 <= self.observation_delay <= 1000):
-            raise ValueError(
-                f"EnvConfig.observation_delay = {self.observation_delay!r} is outside [0, 1000]"
-            )
+        for name in ("observation_delay", "action_delay"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and 0 <= value <= 1000):
+                raise ValueError(f"EnvConfig.{name} = {value!r} is outside [0, 1000]")
 
 
 CONFIG_FIELDS = tuple(f.name for f in fields(EnvConfig))
@@ -79,6 +86,13 @@ def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str
         )
     config = {k: v for k, v in overrides.items() if k in CONFIG_FIELDS}
     return {k: v for k, v in overrides.items() if k not in config}, config
+
+
+def finite_observations(observations: np.ndarray) -> np.ndarray:
+    """float32 observations with NaN → 0 and every entry clipped to ±OBSERVATION_LIMIT."""
+    return np.clip(np.nan_to_num(observations), -OBSERVATION_LIMIT, OBSERVATION_LIMIT).astype(
+        np.float32
+    )
 
 
 class StepResult(NamedTuple):
@@ -108,7 +122,20 @@ class FormationEpisodes:
         self.scenario = scenario
         self.config = config or EnvConfig()
         kinematic = scenario.plant == "kinematic"
-        self.action_type = self.config.action_type or ("unicycle" if kinematic else "torque")
+        self.residual = None
+        if self.config.residual is not None:
+            self.residual = baselines.make(self.config.residual)
+            self.residual.check_plant(scenario.plant)
+            wanted = self.config.action_type
+            if wanted is not None and wanted != self.residual.action_type:
+                raise ValueError(
+                    f"EnvConfig.action_type = {wanted!r} differs from the residual baseline "
+                    f"{self.config.residual!r}'s action type {self.residual.action_type!r}"
+                )
+        default_type = "unicycle" if kinematic else "torque"
+        if self.residual is not None:
+            default_type = self.residual.action_type
+        self.action_type = self.config.action_type or default_type
         if kinematic and self.action_type == "torque":
             raise ValueError(
                 "action_type 'torque' needs a dynamic plant; the kinematic plant takes only "
@@ -147,6 +174,8 @@ class FormationEpisodes:
             dtype=np.float32,
         )
         self._noise = np.random.default_rng()
+        self._commands = np.zeros((self.config.action_delay + 1, batch_size, self.num_followers, 2))
+        self._fresh = np.ones(batch_size, dtype=bool)  # delay line not yet filled
         self.view: FormationView = formation_view(self.sim)
 
     # --- observations ---------------------------------------------------------------------
@@ -155,8 +184,7 @@ class FormationEpisodes:
         obs = obs[:, self.learners]
         if self.config.observation_noise > 0:
             obs = obs + self._noise.normal(0.0, self.config.observation_noise, obs.shape)
-        obs = np.clip(np.nan_to_num(obs), -OBSERVATION_LIMIT, OBSERVATION_LIMIT)
-        return obs.astype(np.float32)
+        return finite_observations(obs)
 
     def _push(self, obs: np.ndarray, reset_index: np.ndarray | None = None) -> np.ndarray:
         """Delay line: returns the observation ``observation_delay`` steps old; formations just
@@ -180,8 +208,10 @@ class FormationEpisodes:
             self.sim.reset(mask=mask)
         self.view = formation_view(self.sim)
         self.leader.reset(self.view, mask)
-        if self.teammates is not None:
-            self.teammates.reset(self.view, mask)
+        for policy in (self.teammates, self.residual):
+            if policy is not None:
+                policy.reset(self.view, mask)
+        self._fresh[slice(None) if mask is None else np.asarray(mask, dtype=bool)] = True
         index = np.arange(self.batch_size) if mask is None else np.flatnonzero(mask)
         return self._push(self._measure(), reset_index=index)
 
@@ -208,11 +238,27 @@ class FormationEpisodes:
         full[:, :1] = self.leader.act(self.view)
         if self.teammates is not None:
             full[:, 1:] = self.teammates.act(self.view)
-        full[:, 1 + self.learners] = actions * self.action_scale
+        full[:, 1 + self.learners] = self._delayed(self._commands_of(actions))
         self.sim.step(full)
         self.view = formation_view(self.sim)
         observations = self._push(self._measure())
         return self._outcome(observations, actions)
+
+    def _commands_of(self, actions: np.ndarray) -> np.ndarray:
+        """Physical commands (B, F_learn, 2) of normalised actions (+ the residual baseline)."""
+        commands = actions * self.action_scale
+        if self.residual is not None:
+            commands = commands + self.residual.act(self.view)[:, self.learners]
+        return commands
+
+    def _delayed(self, commands: np.ndarray) -> np.ndarray:
+        if self.config.action_delay == 0:
+            return commands
+        self._commands[:, self._fresh] = commands[self._fresh]
+        self._fresh[:] = False
+        self._commands = np.roll(self._commands, -1, axis=0)
+        self._commands[-1] = commands
+        return self._commands[0]
 
     def _outcome(self, observations: np.ndarray, actions: np.ndarray) -> StepResult:
         s, view = self.scenario, self.view
@@ -220,10 +266,6 @@ class FormationEpisodes:
         distance_error = (view.distance - view.desired_distance)[:, self.learners]
         bearing_error = np.angle(np.exp(1j * (view.bearing - view.desired_bearing)))
         bearing_error = bearing_error[:, self.learners]
-        terms = reward_module.reward_terms(
-            self.config.reward, procrustes, distance_error, bearing_error, actions
-        )
-        rewards = reward_module.total(terms, self.config.team_reward)
         reasons = {
             "diverged": self.sim.diverged.copy(),
             "collision": self._collisions(),
@@ -234,6 +276,17 @@ class FormationEpisodes:
             ),
         }
         terminated = reasons["diverged"] | reasons["collision"] | reasons["formation_broken"]
+        steps_left = np.where(terminated, np.maximum(s.max_steps - self.sim.steps, 0), 0)
+        terms = reward_module.reward_terms(
+            self.config.reward,
+            procrustes,
+            distance_error,
+            bearing_error,
+            actions,
+            steps_left,
+            s.formation_broken_distance,
+        )
+        rewards = reward_module.total(terms, self.config.team_reward)
         truncated = self.sim.steps >= s.max_steps
         termination: list[str | None] = [None] * self.batch_size
         for name in reversed(TERMINATIONS):  # the first in TERMINATIONS wins

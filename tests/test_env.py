@@ -89,6 +89,22 @@ def test_different_seeds_give_different_randomised_scenarios():
     assert a.episodes.sim.base_mu[0] != b.episodes.sim.base_mu[0]
 
 
+def test_terminating_early_never_pays():
+    """The termination penalty: −w_p·D·(steps left), as if broken at D until the time limit."""
+    e = parallel_env("paper_b_mu07", formation_broken_distance=0.5, **FAST)
+    e.reset(seed=0)
+    for _ in range(400):
+        _, rewards, terminations, _, infos = e.step({a: np.ones(2) for a in e.agents})
+        if any(terminations.values()):
+            break
+    assert infos["follower_0"]["termination"] == "formation_broken"
+    left = e.episodes.scenario.max_steps - e.episodes.sim.steps[0]
+    assert left > 0
+    for agent in e.possible_agents:
+        assert infos[agent]["reward_terms"]["termination"] == pytest.approx(-1.0 * 0.5 * left)
+        assert rewards[agent] == pytest.approx(sum(infos[agent]["reward_terms"].values()))
+
+
 def test_rewards_are_the_sum_of_their_terms_and_non_positive():
     e = parallel_env("paper_b_mu07", **FAST)
     e.reset(seed=0)
@@ -96,8 +112,9 @@ def test_rewards_are_the_sum_of_their_terms_and_non_positive():
     for agent, reward in rewards.items():
         terms = infos[agent]["reward_terms"]
         assert reward == pytest.approx(sum(terms.values()))
-        assert set(terms) == {"procrustes", "distance", "bearing", "effort"}
+        assert set(terms) == {"procrustes", "distance", "bearing", "effort", "termination"}
         assert terms["effort"] == pytest.approx(-0.01 * (0.3**2 + 0.2**2))
+        assert terms["termination"] == 0.0
         assert reward <= 0
     team = parallel_env("paper_b_mu07", team_reward=True, **FAST)
     team.reset(seed=0)

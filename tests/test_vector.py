@@ -98,7 +98,7 @@ def test_batched_step_info_carries_the_reward_terms():
     venv.reset()
     _, rewards, _, infos = venv.step(np.full((4, 2), 0.5))
     terms = venv.last_info["reward_terms"]
-    assert set(terms) == {"procrustes", "distance", "bearing", "effort"}
+    assert set(terms) == {"procrustes", "distance", "bearing", "effort", "termination"}
     np.testing.assert_allclose(rewards, sum(terms.values()).reshape(-1), rtol=1e-6)
     assert infos[0]["procrustes"] == pytest.approx(venv.last_info["procrustes"][0])
 

@@ -1,0 +1,105 @@
+"""A trained SB3 model behind the baselines' Policy protocol (DESIGN: agents and baselines alike).
+
+:class:`LearnedPolicy` builds each follower's observation from the :class:`FormationView` exactly
+as the environment faces do (:func:`formation_env.observe.follower_observations`, then the same
+finite clip), applies the saved ``VecNormalize`` observation statistics, runs the model
+(deterministic by default) and scales the normalised action to wheel torques or (v, ω) commands —
+plus the residual baseline's action for a residual policy. Observation noise, observation delay
+and actuation delay are properties of the environment, not of the policy: they are not applied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+import baselines
+from baselines.base import Policy
+from formation_env.episode import finite_observations
+from formation_env.observe import FormationView, follower_observations
+from formation_env.scenario import PLANTS
+
+
+@dataclass(frozen=True)
+class Normalization:
+    """The observation statistics of SB3's ``VecNormalize`` (running mean and variance)."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    clip: float = 10.0
+    epsilon: float = 1e-8
+
+    def apply(self, observations: np.ndarray) -> np.ndarray:
+        scaled = (observations - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(scaled, -self.clip, self.clip).astype(np.float32)
+
+    def save(self, filename: Any) -> None:
+        np.savez(filename, mean=self.mean, var=self.var, clip=self.clip, epsilon=self.epsilon)
+
+    @classmethod
+    def load(cls, filename: Any) -> Normalization:
+        with np.load(filename) as data:
+            return cls(data["mean"], data["var"], float(data["clip"]), float(data["epsilon"]))
+
+
+class LearnedPolicy(Policy):
+    """Followers driven by an SB3 model (parameter sharing: one model for every follower)."""
+
+    name = "learned"
+    description = "a trained Stable-Baselines3 follower policy"
+    role = "followers"
+
+    def __init__(
+        self,
+        model: Any,
+        metadata: dict[str, Any],
+        normalization: Normalization | None = None,
+        deterministic: bool = True,
+    ) -> None:
+        """``metadata``: the environment options the model was trained with (``action_type``,
+        ``slip_signals``, ``mu_estimate``, ``residual``), as written by ``train``."""
+        self.model = model
+        self.metadata = dict(metadata)
+        self.normalization = normalization
+        self.deterministic = deterministic
+        self.action_type = metadata["action_type"]
+        self.plants = ("rigid", "slip") if self.action_type == "torque" else PLANTS
+        self.requires = {"mu": True} if metadata.get("mu_estimate") else {}
+        self.residual = None
+        if metadata.get("residual"):
+            self.residual = baselines.make(metadata["residual"])
+            self.name = f"residual_{metadata['residual']}"
+
+    def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
+        super().reset(view, mask)
+        if self.residual is not None:
+            self.residual.reset(view, mask)
+
+    def normalized_actions(self, view: FormationView) -> np.ndarray:
+        """(B, F, 2) the model's actions in [−1, 1]."""
+        observations = follower_observations(
+            view, bool(self.metadata.get("slip_signals")), bool(self.metadata.get("mu_estimate"))
+        )
+        observations = finite_observations(observations)
+        flat = observations.reshape(-1, observations.shape[-1])
+        if self.normalization is not None:
+            flat = self.normalization.apply(flat)
+        actions, _ = self.model.predict(flat, deterministic=self.deterministic)
+        return np.clip(np.asarray(actions, dtype=float), -1.0, 1.0).reshape(
+            view.batch_size, view.num_followers, 2
+        )
+
+    def act(self, view: FormationView) -> np.ndarray:
+        """(B, F, 2) wheel torques (N·m) or (v, ω) commands, as the environment applies them."""
+        robot = view.robot
+        scale = (
+            np.array([robot.torque_max, robot.torque_max])
+            if self.action_type == "torque"
+            else np.array([robot.speed_max, robot.turn_rate_max])
+        )
+        commands = self.normalized_actions(view) * scale
+        if self.residual is not None:
+            commands = commands + self.residual.act(view)
+        return commands

@@ -1,0 +1,217 @@
+"""Batched evaluation of follower policies (baselines by name, trained models by path).
+
+Every policy runs the SAME episodes (same seed → same μ, leader paths, speeds, masses and
+starts): one BatchSim of ``episodes`` formations per policy, for the full episode length, with
+the scenario's scripted leader. Per episode:
+
+- ``procrustes_mean``: time average of d_P over the episode, where a formation that BROKE
+  (d_P above the scenario's formation_broken_distance D, or a numerical divergence) counts as
+  D from then on (it stays broken; the environment would have ended the episode there);
+- ``procrustes_final``: d_P at the end (D if broken);
+- ``rms_distance_error``, ``rms_bearing_error``: RMS of e_l (m), e_ψ (rad) over the followers
+  and the steps before the break;
+- ``effort``: mean ‖u‖² of the normalised commands (τ/τ_max or (v/v_max, ω/ω_max)) before
+  the break;
+- ``reward``: mean per-step reward of the environment (default weights; effort on the full
+  normalised command) before the break, with the termination penalty spread over the episode;
+- ``broken``: 1 if the formation broke.
+Summaries are mean ± 95% CI (Student t over episodes; Wilson interval for the broken share).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+import agents
+import baselines
+from baselines.base import Policy
+from formation_env import reward as reward_module
+from formation_env.geometry import wrap_angle
+from formation_env.observe import formation_view
+from formation_env.presets import get as get_scenario
+from formation_env.scenario import Scenario
+from formation_env.sim import BatchSim
+
+METRICS = (
+    "procrustes_mean",
+    "procrustes_final",
+    "rms_distance_error",
+    "rms_bearing_error",
+    "effort",
+    "reward",
+    "broken",
+)
+MU_BINS = ((0.0, 0.4), (0.4, 0.6), (0.6, math.inf))
+"""Per-μ breakdown: slippery (μ ≤ 0.4), medium, grippy."""
+
+_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+         2.060, 2.056, 2.052, 2.048, 2.045, 2.042)  # fmt: skip
+
+
+def t_quantile(dof: int) -> float:
+    """Two-sided 95% Student t critical value (table to 30, then 1.96 + 2.5/dof, < 0.1% off)."""
+    return _T975[dof - 1] if dof <= 30 else 1.96 + 2.5 / dof
+
+
+def mean_ci(values: np.ndarray) -> dict[str, float]:
+    """Mean and 95% confidence half-width (Student t); half-width 0 for one value."""
+    values = np.asarray(values, dtype=float)
+    n = values.size
+    mean = float(values.mean())
+    half = 0.0 if n < 2 else t_quantile(n - 1) * float(values.std(ddof=1)) / math.sqrt(n)
+    return {"mean": mean, "ci": half, "n": n}
+
+
+def proportion_ci(flags: np.ndarray) -> dict[str, float]:
+    """Share of True and its 95% Wilson interval."""
+    flags = np.asarray(flags, dtype=float)
+    n, z = flags.size, 1.96
+    p = float(flags.mean())
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return {"mean": p, "low": max(0.0, centre - half), "high": min(1.0, centre + half), "n": n}
+
+
+def run_episodes(
+    policy: Policy,
+    scenario: Scenario,
+    episodes: int,
+    seed: int,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, np.ndarray]:
+    """Per-episode metrics (see the module docstring) plus ``mu`` (N,) and ``procrustes``
+    (T, N) float32, the capped d_P time series."""
+    policy.check_plant(scenario.plant)
+    leader = baselines.make(scenario.leader_policy, scenario=scenario)
+    followers = scenario.num_followers
+    sim = BatchSim(
+        scenario,
+        batch_size=episodes,
+        seed=seed,
+        action_types=[leader.action_type] + [policy.action_type] * followers,
+    )
+    view = formation_view(sim)
+    leader.reset(view)
+    policy.reset(view)
+    robot, weights = scenario.robot, reward_module.RewardWeights()
+    scale = (
+        np.array([robot.torque_max, robot.torque_max])
+        if policy.action_type == "torque"
+        else np.array([robot.speed_max, robot.turn_rate_max])
+    )
+    limit = scenario.formation_broken_distance
+    cap = reward_module.BROKEN_DISTANCE_WHEN_OFF if limit is None else limit
+    steps = scenario.max_steps
+    alive = np.ones(episodes, dtype=bool)
+    lived = np.zeros(episodes)
+    sums = {k: np.zeros(episodes) for k in ("distance", "bearing", "effort", "reward")}
+    series = np.empty((steps, episodes), dtype=np.float32)
+    actions = np.zeros((episodes, scenario.num_robots, 2))
+    for k in range(steps):
+        actions[:, :1] = leader.act(view)
+        actions[:, 1:] = policy.act(view)
+        sim.step(actions)
+        view = formation_view(sim)
+        distortion = np.nan_to_num(sim.shape_distortion(), nan=np.inf)
+        if limit is not None:
+            alive &= (distortion <= limit) & ~sim.diverged
+        else:
+            alive &= ~sim.diverged
+        series[k] = np.where(alive, np.minimum(distortion, 1e6), cap)
+        e_l = view.distance - view.desired_distance
+        e_psi = wrap_angle(view.bearing - view.desired_bearing)
+        u = np.clip(sim.last_action[:, 1:] / scale, -1.0, 1.0)
+        effort = np.sum(u**2, axis=-1).mean(axis=1)
+        step_reward = -(
+            weights.procrustes * series[k]
+            + (weights.distance * np.abs(e_l) + weights.bearing * np.abs(e_psi)).mean(axis=1)
+            + weights.effort * effort
+        )
+        for name, value in (
+            ("distance", (e_l**2).mean(axis=1)),
+            ("bearing", (e_psi**2).mean(axis=1)),
+            ("effort", effort),
+            ("reward", step_reward),
+        ):
+            sums[name] += np.where(alive, np.nan_to_num(value, nan=0.0), 0.0)
+        lived += alive
+        if progress is not None:
+            progress(1)
+    broken = ~alive
+    penalty = weights.termination * weights.procrustes * cap * (steps - lived)
+    counted = np.maximum(lived, 1)
+    return {
+        "procrustes_mean": series.mean(axis=0).astype(float),
+        "procrustes_final": series[-1].astype(float),
+        "rms_distance_error": np.sqrt(sums["distance"] / counted),
+        "rms_bearing_error": np.sqrt(sums["bearing"] / counted),
+        "effort": sums["effort"] / counted,
+        "reward": (sums["reward"] - np.where(broken, penalty, 0.0)) / steps,
+        "broken": broken.astype(float),
+        "mu": sim.base_mu.copy(),
+        "procrustes": series,
+    }
+
+
+def summarize(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Mean ± CI of every metric, and the same per μ bin."""
+
+    def table(mask: np.ndarray) -> dict[str, Any]:
+        return {
+            name: (proportion_ci if name == "broken" else mean_ci)(metrics[name][mask])
+            for name in METRICS
+        }
+
+    out: dict[str, Any] = {"all": table(np.ones_like(metrics["mu"], dtype=bool)), "by_mu": {}}
+    for low, high in MU_BINS:
+        mask = (metrics["mu"] > low) & (metrics["mu"] <= high)
+        if mask.any():
+            out["by_mu"][f"{low:g}-{high:g}"] = table(mask)
+    return out
+
+
+def evaluate(
+    policies: Sequence[str | Policy],
+    scenario: str | Scenario = "held_out",
+    episodes: int = 64,
+    seed: int = 10_000,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Evaluate each policy (a baseline name, a saved model's .zip path, or a Policy) on the
+    same ``episodes`` episodes of ``scenario``. Returns a JSON-ready dict (``summary`` per
+    policy) and, under ``"raw"``, the per-episode arrays (for figures)."""
+    if not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes = {episodes!r} must be a positive integer")
+    base = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    resolved = [agents.resolve(p) if isinstance(p, str) else p for p in policies]
+    labels = [p if isinstance(p, str) else p.name for p in policies]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"policies must be distinct, got {labels}")
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(resolved) * base.max_steps, desc="evaluate", unit="step")
+    raw, summary = {}, {}
+    try:
+        for label, policy in zip(labels, resolved, strict=True):
+            metrics = run_episodes(policy, base, episodes, seed, bar.update if bar else None)
+            raw[label] = metrics
+            summary[label] = summarize(metrics)
+    finally:
+        if bar is not None:
+            bar.close()
+    return {
+        "scenario": base.name,
+        "episodes": episodes,
+        "seed": seed,
+        "control_dt": base.sim.control_dt,
+        "policies": labels,
+        "summary": summary,
+        "raw": raw,
+    }

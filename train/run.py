@@ -1,0 +1,148 @@
+"""``train(config)``: SB3 training over the batched VecEnv (parameter sharing over followers).
+
+Writes into ``config.out``: ``config.yaml`` (the resolved configuration), ``final_model.zip``
+and ``best_model.zip`` (+ their ``.policy.json`` / ``.normalization.npz`` sidecars, see
+:mod:`agents`), ``vecnormalize.pkl`` (the full VecNormalize state, for ``--resume``),
+``checkpoints/``, ``evaluations.json`` (held-out evaluations), ``tb/`` (TensorBoard) and
+``summary.json`` (timesteps, wall-clock time, env-steps/s, fraction of the time in the env).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor, VecNormalize
+
+import agents
+from formation_env.vector import make_vec_env
+from train.callbacks import Checkpoints, HeldOutEvaluation, save_model
+from train.config import TrainConfig
+
+
+class TimedVecEnv(VecEnvWrapper):
+    """Counts the wall-clock seconds spent inside the environment's reset and step."""
+
+    def __init__(self, venv: Any) -> None:
+        super().__init__(venv)
+        self.seconds = 0.0
+
+    def reset(self) -> np.ndarray:
+        start = time.perf_counter()
+        observations = self.venv.reset()
+        self.seconds += time.perf_counter() - start
+        return observations
+
+    def step_wait(self):
+        start = time.perf_counter()
+        result = self.venv.step_wait()
+        self.seconds += time.perf_counter() - start
+        return result
+
+
+def _metadata(config: TrainConfig, venv: Any) -> dict[str, Any]:
+    episodes = venv.episodes
+    return {
+        "algo": config.algo,
+        "action_type": episodes.action_type,
+        "slip_signals": episodes.config.slip_signals,
+        "mu_estimate": episodes.config.mu_estimate,
+        "residual": episodes.config.residual,
+        "observation_size": episodes.observation_size,
+        "scenario": config.scenario,
+        "env": dict(config.env),
+    }
+
+
+def _tensorboard(out: Path) -> str | None:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return None
+    return str(out / "tb")
+
+
+def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
+    """Train (or, with ``resume``, continue ``config.out``'s final model until the total of
+    ``config.timesteps``); returns the summary written to ``summary.json``."""
+    import yaml
+
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    base = make_vec_env(config.scenario, config.num_formations, seed=config.seed, **config.env)
+    metadata = _metadata(config, base)
+    timed = TimedVecEnv(VecMonitor(base))
+    algorithm = agents.algorithm_class(config.algo)
+    kwargs = config.algorithm_kwargs()
+    final = out / "final_model.zip"
+    if resume:
+        if not final.exists():
+            raise FileNotFoundError(f"--resume: no {final} to continue from")
+        stats = out / "vecnormalize.pkl"
+        venv = VecNormalize.load(str(stats), timed) if stats.exists() else timed
+        model = algorithm.load(final, env=venv, device="cpu")
+        model.tensorboard_log = _tensorboard(out) if config.tensorboard else None
+    else:
+        venv = timed
+        if config.normalize_observations or config.normalize_rewards:
+            venv = VecNormalize(
+                timed,
+                norm_obs=config.normalize_observations,
+                norm_reward=config.normalize_rewards,
+                gamma=kwargs.get("gamma", 0.99),
+            )
+        model = algorithm(
+            "MlpPolicy",
+            venv,
+            seed=config.seed,
+            device="cpu",
+            verbose=0,
+            tensorboard_log=_tensorboard(out) if config.tensorboard else None,
+            **kwargs,
+        )
+    (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+    callbacks = []
+    if config.eval_freq > 0:
+        callbacks.append(
+            HeldOutEvaluation(
+                out,
+                metadata,
+                config.eval_scenario,
+                config.eval_episodes,
+                config.eval_seed,
+                config.eval_freq,
+            )
+        )
+    if config.checkpoint_freq > 0:
+        callbacks.append(Checkpoints(out, metadata, config.checkpoint_freq))
+    start_steps = int(model.num_timesteps)
+    remaining = config.timesteps - start_steps
+    start = time.perf_counter()
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=callbacks,
+            progress_bar=config.progress_bar,
+            reset_num_timesteps=not resume,
+            tb_log_name="run",
+        )
+    wall = time.perf_counter() - start
+    if callbacks and isinstance(callbacks[0], HeldOutEvaluation) and remaining > 0:
+        callbacks[0].evaluate()  # the final policy is a candidate for best_model too
+    save_model(model, final, metadata)
+    if isinstance(model.get_env(), VecNormalize):
+        model.get_env().save(str(out / "vecnormalize.pkl"))
+    steps = int(model.num_timesteps) - start_steps
+    summary = {
+        "timesteps": int(model.num_timesteps),
+        "trained_steps": steps,
+        "wall_seconds": wall,
+        "env_steps_per_second": steps / wall if wall > 0 else None,
+        "env_time_fraction": timed.seconds / wall if wall > 0 else None,
+        "resumed_from": start_steps if resume else None,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
