@@ -77,11 +77,24 @@ class LearnedPolicy(Policy):
         if self.residual is not None:
             self.residual.reset(view, mask)
 
-    def normalized_actions(self, view: FormationView) -> np.ndarray:
-        """(B, F, 2) the model's actions in [−1, 1]."""
+    def _scale(self, view: FormationView) -> np.ndarray:
+        robot = view.robot
+        if self.action_type == "torque":
+            return np.array([robot.torque_max, robot.torque_max])
+        return np.array([robot.speed_max, robot.turn_rate_max])
+
+    def normalized_actions(
+        self, view: FormationView, base_action: np.ndarray | None = None
+    ) -> np.ndarray:
+        """(B, F, 2) the model's actions in [−1, 1]; ``base_action`` (B, F, 2) is the residual
+        baseline's action on this view (observed by residual policies)."""
         observations = follower_observations(
             view, bool(self.metadata.get("slip_signals")), bool(self.metadata.get("mu_estimate"))
         )
+        if self.residual is not None:
+            if base_action is None:
+                base_action = self.residual.act(view)
+            observations = np.concatenate([observations, base_action / self._scale(view)], -1)
         observations = finite_observations(observations)
         flat = observations.reshape(-1, observations.shape[-1])
         if self.normalization is not None:
@@ -93,13 +106,7 @@ class LearnedPolicy(Policy):
 
     def act(self, view: FormationView) -> np.ndarray:
         """(B, F, 2) wheel torques (N·m) or (v, ω) commands, as the environment applies them."""
-        robot = view.robot
-        scale = (
-            np.array([robot.torque_max, robot.torque_max])
-            if self.action_type == "torque"
-            else np.array([robot.speed_max, robot.turn_rate_max])
-        )
-        commands = self.normalized_actions(view) * scale
-        if self.residual is not None:
-            commands = commands + self.residual.act(view)
-        return commands
+        if self.residual is None:
+            return self.normalized_actions(view) * self._scale(view)
+        base = self.residual.act(view)
+        return self.normalized_actions(view, base) * self._scale(view) + base

@@ -49,7 +49,9 @@ class EnvConfig:
     residual: str | None = None
     """Residual learning: the learners' actions are ADDED to this follower baseline's action
     (``action_scale`` × action + the baseline's torque or command); the action type is the
-    baseline's. None: the actions alone drive the followers."""
+    baseline's, and the baseline's normalised action is appended to the observation. The
+    baseline acts once per observed view (again for the whole batch on a partial reset: use
+    a stateless law such as lpsi_io). None: the actions alone drive the followers."""
     action_delay: int = 0
     """Actuation delay: the learners' commands reach the plant this many control steps late
     (the delay line starts filled with the first command of the episode)."""
@@ -167,7 +169,9 @@ class FormationEpisodes:
             if self.action_type == "torque"
             else np.array([robot.speed_max, robot.turn_rate_max])
         )
-        self.fields = _fields(self.config.slip_signals, self.config.mu_estimate)
+        self.fields = _fields(
+            self.config.slip_signals, self.config.mu_estimate, self.residual is not None
+        )
         self.observation_size = len(self.fields)
         self._history = np.zeros(
             (self.config.observation_delay + 1, batch_size, self.num_followers, len(self.fields)),
@@ -182,6 +186,9 @@ class FormationEpisodes:
     def _measure(self) -> np.ndarray:
         obs = follower_observations(self.view, self.config.slip_signals, self.config.mu_estimate)
         obs = obs[:, self.learners]
+        if self.residual is not None:  # the baseline acts once per view; its action is observed
+            self._base_action = self.residual.act(self.view)[:, self.learners]
+            obs = np.concatenate([obs, self._base_action / self.action_scale], axis=-1)
         if self.config.observation_noise > 0:
             obs = obs + self._noise.normal(0.0, self.config.observation_noise, obs.shape)
         return finite_observations(obs)
@@ -248,7 +255,7 @@ class FormationEpisodes:
         """Physical commands (B, F_learn, 2) of normalised actions (+ the residual baseline)."""
         commands = actions * self.action_scale
         if self.residual is not None:
-            commands = commands + self.residual.act(self.view)[:, self.learners]
+            commands = commands + self._base_action
         return commands
 
     def _delayed(self, commands: np.ndarray) -> np.ndarray:

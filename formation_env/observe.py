@@ -148,12 +148,21 @@ SLIP_FIELDS: tuple[tuple[str, str], ...] = (
 MU_FIELD = (("mu_estimate", "μ under the robot (exact; add noise for an estimate)"),)
 
 
-def observation_fields(slip_signals: bool, mu_estimate: bool) -> tuple[tuple[str, str], ...]:
+RESIDUAL_FIELDS = (
+    ("residual_action_0", "residual baseline's action / scale: τ_R/τ_max (or v/v_max)"),
+    ("residual_action_1", "… τ_L/τ_max (or ω/ω_max)"),
+)
+
+
+def observation_fields(
+    slip_signals: bool, mu_estimate: bool, residual: bool = False
+) -> tuple[tuple[str, str], ...]:
     """(name, meaning and unit) of every entry of the follower observation, in order."""
     return (
         OBSERVATION_FIELDS
         + (SLIP_FIELDS if slip_signals else ())
         + (MU_FIELD if mu_estimate else ())
+        + (RESIDUAL_FIELDS if residual else ())
     )
 
 

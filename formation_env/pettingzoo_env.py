@@ -56,7 +56,8 @@ class FormationParallelEnv(ParallelEnv):
     | 14 | … own-frame y | m/s² |
     | 15 | direct leader's turn acceleration | rad/s² |
     | 16–18 | slip ratios right, left and slip angle (``slip_signals=True``) | —, —, rad |
-    | last | μ under the robot (``mu_estimate=True``) | — |
+    | next | μ under the robot (``mu_estimate=True``) | — |
+    | last 2 | the residual baseline's normalised action (``residual=NAME``) | — |
 
     ``observation_noise`` adds seeded Gaussian noise, ``observation_delay`` delays by whole
     control steps. Observations are always finite (clipped to ±1e6).
@@ -65,7 +66,10 @@ class FormationParallelEnv(ParallelEnv):
     Per follower j and step: −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² with d_P the formation's
     size-and-shape Procrustes distance (m) and u the normalised action; defaults
     w_p = 1, w_l = 0.5, w_ψ = 0.5, w_u = 0.01 (``reward=RewardWeights(...)``);
-    ``team_reward=True`` gives every follower the mean. ``info["reward_terms"]`` has each term.
+    ``team_reward=True`` gives every follower the mean. ``info["reward_terms"]`` has each term,
+    including ``termination``: on a terminating step −w_p·D·(steps left), D the broken-formation
+    distance (10 m when off), so that ending an episode early never pays
+    (``RewardWeights.termination`` scales it; 0 switches it off).
 
     ## Starting State
     The scenario's initial poses (randomised per reset for a scenario with ``randomization``).

@@ -145,3 +145,25 @@ def test_bad_config_names_the_field(tmp_path):
         TrainConfig.from_dict({"learning_rat": 1e-3})
     with pytest.raises(ValueError, match="TrainConfig.timesteps"):
         TrainConfig(timesteps=0)
+
+
+class _Recorder(_Zero):
+    def predict(self, observations, deterministic=True):
+        self.seen = observations.copy()
+        return super().predict(observations, deterministic)
+
+
+def test_learned_policy_sees_the_environments_observation():
+    from formation_env.episode import EnvConfig, FormationEpisodes
+
+    scenario = get("paper_b_mu07")
+    config = EnvConfig(residual="lpsi_io", slip_signals=True)
+    episodes = FormationEpisodes(scenario, batch_size=2, config=config)
+    observations = episodes.reset(seed=1)
+    model = _Recorder()
+    meta = {"algo": "ppo", "action_type": "torque", "residual": "lpsi_io", "slip_signals": True}
+    policy = LearnedPolicy(model, meta)
+    policy.reset(episodes.view)
+    policy.act(episodes.view)
+    assert observations.shape[-1] == 16 + 3 + 2
+    np.testing.assert_array_equal(model.seen, observations.reshape(-1, observations.shape[-1]))
