@@ -27,14 +27,10 @@ def _sidecars(path: Path) -> tuple[Path, Path]:
 
 
 def algorithm_class(name: str) -> Any:
-    """The SB3 class of ``name`` (ppo, sac, td3; recurrent_ppo if sb3-contrib is installed)."""
+    """The SB3 class of ``name`` (ppo, sac, td3)."""
     import stable_baselines3 as sb3
 
     classes = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}
-    if name == "recurrent_ppo":
-        from sb3_contrib import RecurrentPPO
-
-        return RecurrentPPO
     if name not in classes:
         raise ValueError(f"unknown algorithm {name!r}; valid: {list(ALGORITHMS)}")
     return classes[name]

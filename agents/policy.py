@@ -109,4 +109,5 @@ class LearnedPolicy(Policy):
         if self.residual is None:
             return self.normalized_actions(view) * self._scale(view)
         base = self.residual.act(view)
-        return self.normalized_actions(view, base) * self._scale(view) + base
+        scale = float(self.metadata.get("residual_scale", 1.0)) * self._scale(view)
+        return self.normalized_actions(view, base) * scale + base

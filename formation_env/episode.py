@@ -52,6 +52,9 @@ class EnvConfig:
     baseline's, and the baseline's normalised action is appended to the observation. The
     baseline acts once per observed view (again for the whole batch on a partial reset: use
     a stateless law such as lpsi_io). None: the actions alone drive the followers."""
+    residual_scale: float = 1.0
+    """With ``residual``: the learner's action is scaled by this (in (0, 1]) before it is
+    added, bounding how far the learner can move away from the baseline."""
     action_delay: int = 0
     """Actuation delay: the learners' commands reach the plant this many control steps late
     (the delay line starts filled with the first command of the episode)."""
@@ -66,6 +69,10 @@ class EnvConfig:
         if not (math.isfinite(self.observation_noise) and self.observation_noise >= 0):
             raise ValueError(
                 f"EnvConfig.observation_noise = {self.observation_noise!r} is outside [0, inf)"
+            )
+        if not (math.isfinite(self.residual_scale) and 0.0 < self.residual_scale <= 1.0):
+            raise ValueError(
+                f"EnvConfig.residual_scale = {self.residual_scale!r} is outside (0, 1]"
             )
         for name in ("observation_delay", "action_delay"):
             value = getattr(self, name)
@@ -253,10 +260,9 @@ class FormationEpisodes:
 
     def _commands_of(self, actions: np.ndarray) -> np.ndarray:
         """Physical commands (B, F_learn, 2) of normalised actions (+ the residual baseline)."""
-        commands = actions * self.action_scale
-        if self.residual is not None:
-            commands = commands + self._base_action
-        return commands
+        if self.residual is None:
+            return actions * self.action_scale
+        return self.config.residual_scale * actions * self.action_scale + self._base_action
 
     def _delayed(self, commands: np.ndarray) -> np.ndarray:
         if self.config.action_delay == 0:

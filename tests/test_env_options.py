@@ -52,3 +52,15 @@ def test_actuation_delay_shifts_the_commands():
     np.testing.assert_allclose(episodes.sim.last_action[0, 1:] / FAST.robot.torque_max, -0.5)
     with pytest.raises(ValueError, match="EnvConfig.action_delay"):
         EnvConfig(action_delay=-1)
+
+
+def test_residual_scale_bounds_the_learners_share():
+    config = EnvConfig(residual="lpsi_io", residual_scale=0.25)
+    episodes = FormationEpisodes(FAST, batch_size=1, config=config)
+    episodes.reset(seed=0)
+    base = episodes._base_action.copy()
+    episodes.step(np.full((1, 2, 2), 1.0))
+    expected = np.clip(base + 0.25 * FAST.robot.torque_max, -10.0, 10.0)
+    np.testing.assert_allclose(episodes.sim.last_action[0, 1:], expected[0], atol=1e-12)
+    with pytest.raises(ValueError, match="EnvConfig.residual_scale"):
+        EnvConfig(residual_scale=0.0)

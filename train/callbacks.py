@@ -116,3 +116,22 @@ class Checkpoints(BaseCallback):
             save_model(self.model, self.folder / f"model_{self.num_timesteps}.zip", self.metadata)
             self._next = self.num_timesteps + self.freq
         return True
+
+
+class WallClockLimit(BaseCallback):
+    """Stops training once ``minutes`` of wall-clock time have passed since it started."""
+
+    def __init__(self, minutes: float) -> None:
+        super().__init__()
+        self.seconds = 60.0 * minutes
+        self._start = 0.0
+
+    def _on_training_start(self) -> None:
+        import time
+
+        self._start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        import time
+
+        return time.perf_counter() - self._start < self.seconds

@@ -10,7 +10,7 @@ from pathlib import Path
 
 def add_parsers(sub) -> None:
     t = sub.add_parser("train", help="train RL followers with Stable-Baselines3")
-    t.add_argument("--algo", choices=["ppo", "sac", "td3", "recurrent_ppo"], default=None)
+    t.add_argument("--algo", choices=["ppo", "sac", "td3"], default=None)
     t.add_argument("--scenario", default=None, help="preset or .yaml/.json (default: random)")
     t.add_argument("--timesteps", type=int, default=None, help="total timesteps (follower slots)")
     t.add_argument("--num-formations", type=int, default=None, dest="num_formations")

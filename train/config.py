@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-ALGORITHMS = ("ppo", "sac", "td3", "recurrent_ppo")
+ALGORITHMS = ("ppo", "sac", "td3")
 
 DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
     # 32 formations x 2 followers = 64 slots x 256 steps = 16,384 samples per update.
@@ -28,7 +28,6 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
         ent_coef=0.0,
         policy_kwargs=dict(net_arch=[64, 64], log_std_init=-1.0),
     ),
-    "recurrent_ppo": dict(n_steps=256, batch_size=2048, n_epochs=5, learning_rate=3e-4),
     "sac": dict(
         learning_rate=3e-4,
         buffer_size=300_000,
@@ -45,6 +44,7 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
         batch_size=256,
         learning_starts=5_000,
         gamma=0.99,
+        action_noise_std=0.1,  # Gaussian exploration noise on the normalised action
         policy_kwargs=dict(net_arch=[64, 64]),
     ),
 }
@@ -76,6 +76,8 @@ class TrainConfig:
     """Seed of the held-out evaluation draws (disjoint from the training seeds by default)."""
     checkpoint_freq: int = 500_000
     """Save a checkpoint every this many timesteps (0: never)."""
+    time_limit_minutes: float | None = None
+    """Stop training after this many wall-clock minutes (checked every vector step)."""
     progress_bar: bool = True
     tensorboard: bool = True
 
@@ -92,6 +94,9 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:
                 raise ValueError(f"TrainConfig.{name} = {value!r} must be an integer >= {low}")
+        limit = self.time_limit_minutes
+        if limit is not None and not (isinstance(limit, int | float) and limit > 0):
+            raise ValueError(f"TrainConfig.time_limit_minutes = {limit!r} must be > 0 or None")
 
     def algorithm_kwargs(self) -> dict[str, Any]:
         """The SB3 constructor keywords: the defaults of ``algo`` updated by hyperparameters."""

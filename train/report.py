@@ -116,3 +116,37 @@ def to_json(results: dict[str, Any]) -> dict[str, Any]:
         for policy, metrics in results["raw"].items()
     }
     return {**{k: v for k, v in results.items() if k != "raw"}, "per_episode": episodes}
+
+
+def learning_curve(runs: dict[str, Path], out: Path, baselines: dict[str, float] | None = None):
+    """learning_curve.png: held-out mean d_P (left) and broken share (right) vs timesteps for
+    each run folder (its evaluations.json); ``baselines`` draws horizontal reference lines."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
+    for label, folder in runs.items():
+        history = json.loads((Path(folder) / "evaluations.json").read_text())
+        steps = [h["timesteps"] for h in history]
+        left.plot(steps, [h["procrustes_mean"] for h in history], "-o", ms=3, label=label)
+        right.plot(steps, [100 * h["broken"] for h in history], "-o", ms=3, label=label)
+    for name, value in (baselines or {}).items():
+        left.axhline(value, ls="--", lw=1, color="grey")
+        left.annotate(name, (0, value), textcoords="offset points", xytext=(4, 3), fontsize=8)
+    left.set_xlabel("timesteps (follower slots)")
+    left.set_ylabel("held-out mean d_P (m)")
+    right.set_xlabel("timesteps (follower slots)")
+    right.set_ylabel("held-out episodes that broke formation (%)")
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

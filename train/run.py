@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor, VecNorma
 
 import agents
 from formation_env.vector import make_vec_env
-from train.callbacks import Checkpoints, HeldOutEvaluation, save_model
+from train.callbacks import Checkpoints, HeldOutEvaluation, WallClockLimit, save_model
 from train.config import TrainConfig
 
 
@@ -51,6 +51,7 @@ def _metadata(config: TrainConfig, venv: Any) -> dict[str, Any]:
         "slip_signals": episodes.config.slip_signals,
         "mu_estimate": episodes.config.mu_estimate,
         "residual": episodes.config.residual,
+        "residual_scale": episodes.config.residual_scale,
         "observation_size": episodes.observation_size,
         "scenario": config.scenario,
         "env": dict(config.env),
@@ -86,6 +87,11 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
         model = algorithm.load(final, env=venv, device="cpu")
         model.tensorboard_log = _tensorboard(out) if config.tensorboard else None
     else:
+        if config.algo == "td3":  # TD3 explores only through action noise
+            from stable_baselines3.common.noise import NormalActionNoise
+
+            sigma = float(kwargs.pop("action_noise_std", 0.1))
+            kwargs["action_noise"] = NormalActionNoise(np.zeros(2), np.full(2, sigma))
         venv = timed
         if config.normalize_observations or config.normalize_rewards:
             venv = VecNormalize(
@@ -118,6 +124,8 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
         )
     if config.checkpoint_freq > 0:
         callbacks.append(Checkpoints(out, metadata, config.checkpoint_freq))
+    if config.time_limit_minutes is not None:
+        callbacks.append(WallClockLimit(config.time_limit_minutes))
     start_steps = int(model.num_timesteps)
     remaining = config.timesteps - start_steps
     start = time.perf_counter()
