@@ -139,6 +139,9 @@ OBSERVATION_FIELDS: tuple[tuple[str, str], ...] = (
     ("leader_acceleration_x", "direct leader's look-ahead acceleration, own frame x, m/s²"),
     ("leader_acceleration_y", "… own frame y, m/s²"),
     ("leader_turn_acceleration", "direct leader's φ̈ (broadcast), rad/s²"),
+    ("distance", "l, m (with e_l it gives l_d)"),
+    ("sin_bearing", "sin ψ (the l-ψ kinematics depend on ψ itself, not only on e_ψ)"),
+    ("cos_bearing", "cos ψ"),
 )
 SLIP_FIELDS: tuple[tuple[str, str], ...] = (
     ("slip_ratio_right", "sr1 (slip plant; 0 otherwise)"),
@@ -212,6 +215,9 @@ def follower_observations(
         leader_acc[..., 0],
         leader_acc[..., 1],
         view.turn_acceleration[:, parents],
+        view.distance,
+        np.sin(view.bearing),
+        np.cos(view.bearing),
     ]
     if slip_signals:
         if view.plant == "slip":

@@ -55,7 +55,9 @@ class FormationParallelEnv(ParallelEnv):
     | 13 | direct leader's look-ahead acceleration, own-frame x | m/s² |
     | 14 | … own-frame y | m/s² |
     | 15 | direct leader's turn acceleration | rad/s² |
-    | 16–18 | slip ratios right, left and slip angle (``slip_signals=True``) | —, —, rad |
+    | 16 | l, the distance to the direct leader | m |
+    | 17, 18 | sin ψ, cos ψ of the bearing | — |
+    | 19–21 | slip ratios right, left and slip angle (``slip_signals=True``) | —, —, rad |
     | next | μ under the robot (``mu_estimate=True``) | — |
     | last 2 | the residual baseline's normalised action (``residual=NAME``) | — |
 

@@ -165,5 +165,37 @@ def test_learned_policy_sees_the_environments_observation():
     policy = LearnedPolicy(model, meta)
     policy.reset(episodes.view)
     policy.act(episodes.view)
-    assert observations.shape[-1] == 16 + 3 + 2
+    assert observations.shape[-1] == 19 + 3 + 2
     np.testing.assert_array_equal(model.seen, observations.reshape(-1, observations.shape[-1]))
+
+
+def test_cli_train_then_evaluate(tmp_path, capsys):
+    from formation_env.cli import main
+
+    EASY.save(tmp_path / "easy.yaml")
+    config = {
+        "scenario": str(tmp_path / "easy.yaml"),
+        "timesteps": 960,
+        "num_formations": 4,
+        "hyperparameters": {"n_steps": 60, "batch_size": 120},
+        "eval_freq": 0,
+        "checkpoint_freq": 0,
+        "tensorboard": False,
+    }
+    import yaml
+
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
+    out = tmp_path / "run"
+    assert main(["train", "--config", str(tmp_path / "config.yaml"), "--out", str(out),
+                 "--no-progress"]) == 0  # fmt: skip
+    assert json.loads((out / "summary.json").read_text())["timesteps"] >= 960
+    model = str(out / "final_model.zip")
+    folder = tmp_path / "evaluation"
+    scenario = str(tmp_path / "easy.yaml")
+    assert main(["evaluate", "--policies", f"lpsi_kinematic,{model}", "--scenarios", scenario,
+                 "--episodes", "3", "--out", str(folder)]) == 0  # fmt: skip
+    results = json.loads((folder / "results.json").read_text())
+    assert results["policies"] == ["lpsi_kinematic", model]
+    assert len(results["per_episode"][model]["procrustes_mean"]) == 3
+    assert (folder / "metric_vs_mu.png").stat().st_size > 1000
+    assert "| `lpsi_kinematic` |" in (folder / "results.md").read_text()

@@ -68,6 +68,10 @@ class TrainConfig:
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     normalize_observations: bool = True
     normalize_rewards: bool = True
+    clip_reward: float = 1e4
+    """VecNormalize's bound on the normalised reward. SB3's default (10) would clip the
+    termination penalty to the size of a few bad steps, so that breaking the formation
+    costs the learner no more than carrying on badly; 1e4 keeps its full weight."""
     eval_scenario: str = "held_out"
     eval_episodes: int = 32
     eval_freq: int = 200_000

@@ -98,6 +98,7 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
                 timed,
                 norm_obs=config.normalize_observations,
                 norm_reward=config.normalize_rewards,
+                clip_reward=config.clip_reward,
                 gamma=kwargs.get("gamma", 0.99),
             )
         model = algorithm(
