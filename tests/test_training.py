@@ -199,3 +199,22 @@ def test_cli_train_then_evaluate(tmp_path, capsys):
     assert len(results["per_episode"][model]["procrustes_mean"]) == 3
     assert (folder / "metric_vs_mu.png").stat().st_size > 1000
     assert "| `lpsi_kinematic` |" in (folder / "results.md").read_text()
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_train_save_and_load(tmp_path, algo):
+    config = _easy_config(
+        tmp_path,
+        algo=algo,
+        timesteps=600,
+        hyperparameters={"learning_starts": 200, "buffer_size": 5_000, "batch_size": 64},
+    )
+    summary = train(config)
+    assert summary["timesteps"] >= 600
+    policy = agents.load(tmp_path / "run" / "final_model.zip")
+    assert json.loads((tmp_path / "run" / "final_model.policy.json").read_text())["algo"] == algo
+    sim = BatchSim(EASY, batch_size=3, seed=0)
+    view = formation_view(sim)
+    policy.reset(view)
+    action = policy.act(view)
+    assert action.shape == (3, 1, 2) and np.isfinite(action).all()
