@@ -66,12 +66,13 @@ class _PathFollower(Policy):
         if self.segment is None:
             self.reset(view)
         point, velocity = view.look_ahead[:, 0], view.look_ahead_velocity[:, 0]
-        self.segment = self.path.advance(point, self.segment, view.path_index)
-        q = self.path.query(point, self.segment, view.path_index)
-        tangent, normal = models.unit(q.heading), models.normal(q.heading)
+        self.segment, lateral, heading, curvature = self.path.frame(
+            point, self.segment, view.path_index
+        )
+        tangent, normal = models.unit(heading), models.normal(heading)
         along = dot(tangent, velocity)
-        shrink = 1.0 - q.curvature * q.lateral
-        return q.lateral, dot(normal, velocity), tangent, normal, q.curvature, along, shrink
+        shrink = 1.0 - curvature * lateral
+        return lateral, dot(normal, velocity), tangent, normal, curvature, along, shrink
 
     def _alignment(self, normal: np.ndarray, heading: np.ndarray) -> np.ndarray:
         """n̂·n = cos(φ − θ_path), floored (decoupling matrix only)."""

@@ -65,3 +65,28 @@ def test_each_leader_follows_its_own_drawn_path():
     assert own.max() < 1.0 and np.median(own) < 0.05  # each leader is on ITS path
     first = np.abs(pool.query(end, index=np.zeros(16, dtype=int)).lateral)
     assert first.max() > 2.0  # ... which is not the first path of the family for all
+
+
+def test_compiled_frame_equals_the_numpy_queries():
+    from formation_env.paths.frame import CompiledFrame
+
+    specs = presets.TRAINING_PATHS + presets.HELD_OUT_PATHS[:3]
+    pool = paths.PathPool(specs)
+    frame = CompiledFrame(pool.paths)
+    rng = np.random.default_rng(1)
+    n = 4000
+    index = rng.integers(0, len(specs), n)
+    # points near each path: a sampled path point (or beyond its ends) plus up to 2 m off
+    points = np.empty((n, 2))
+    for b in range(n):
+        sample = pool.paths[index[b]].sample(60, length=60.0)
+        points[b] = sample[rng.integers(0, 60)] + rng.uniform(-2.0, 2.0, 2)
+    segment = pool.query(points, index=index).segment
+    segment = np.maximum(segment - rng.integers(0, 2, n), 0)  # some must switch
+    got = frame.frame(points, segment, index)
+    moved = pool.advance(points, segment, index)
+    q = pool.query(points, moved, index)
+    np.testing.assert_array_equal(got[0], moved)
+    np.testing.assert_allclose(got[1], q.lateral, atol=1e-9)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (got[2] - q.heading))), 0.0, atol=1e-9)
+    np.testing.assert_allclose(got[3], q.curvature, atol=1e-7)

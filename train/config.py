@@ -16,10 +16,10 @@ from typing import Any
 ALGORITHMS = ("ppo", "sac", "td3")
 
 DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
-    # 32 formations x 2 followers = 64 slots x 256 steps = 16,384 samples per update.
+    # 128 formations x 2 followers = 256 slots x 64 steps = 16,384 samples per update.
     "ppo": dict(
-        n_steps=256,
-        batch_size=2048,
+        n_steps=64,
+        batch_size=4096,
         n_epochs=5,
         learning_rate=3e-4,
         gamma=0.99,
@@ -60,7 +60,10 @@ class TrainConfig:
     training distribution)."""
     timesteps: int = 2_000_000
     """Total environment steps, counted per follower slot (SB3's num_timesteps)."""
-    num_formations: int = 32
+    num_formations: int = 128
+    """Formations of the one batched VecEnv (x followers = slots). Many formations amortise
+    the per-step Python cost of the scripted leader's path queries (one per path of the
+    family in use); at 32 the environment took 83% of PPO's wall-clock time, at 128 …"""
     seed: int = 0
     out: str = "runs/ppo"
     env: dict[str, Any] = field(default_factory=dict)

@@ -23,6 +23,7 @@ class PathPool:
         if len(paths) == 0:
             raise ValueError("PathPool needs at least one path")
         self.paths = [make(p) for p in paths]
+        self._compiled = None  # built on the first frame() of a family (frame.py)
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -81,3 +82,20 @@ class PathPool:
             for name, value in part._asdict().items():
                 fields[name][rows] = value
         return Reference(**fields)
+
+    def frame(
+        self, points: np.ndarray, segment: np.ndarray, index: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What a path follower reads, (segment, lateral, heading, curvature) each (B,):
+        the switch rule (:meth:`advance`), then the closest-point query on that segment.
+        A family of several polylines/splines runs one compiled call (``frame.py``); a
+        single path, or a family with other path kinds, runs the numpy queries."""
+        from . import frame as compiled
+
+        if len(self.paths) > 1 and index is not None and compiled.supports(self.paths):
+            if self._compiled is None:
+                self._compiled = compiled.CompiledFrame(self.paths)
+            return self._compiled.frame(points, segment, index)
+        segment = self.advance(points, segment, index)
+        q = self.query(points, segment, index)
+        return segment, q.lateral, q.heading, q.curvature
