@@ -218,3 +218,22 @@ def test_off_policy_algorithms_train_save_and_load(tmp_path, algo):
     policy.reset(view)
     action = policy.act(view)
     assert action.shape == (3, 1, 2) and np.isfinite(action).all()
+
+
+def test_shipped_model_beats_lpsi_io_on_slippery_held_out_ground():
+    """agents/pretrained/ppo_unicycle.zip (docs/training.md) vs the slip-unaware lpsi_io."""
+    import dataclasses
+    from pathlib import Path
+
+    import baselines
+
+    shipped = Path(agents.__file__).parent / "pretrained" / "ppo_unicycle.zip"
+    held_out = get("held_out")
+    slippery = held_out.replace(
+        randomization=dataclasses.replace(held_out.randomization, mu_range=(0.25, 0.4))
+    )
+    learned = run_episodes(agents.load(shipped), slippery, episodes=24, seed=30_000)
+    classical = run_episodes(baselines.make("lpsi_io"), slippery, episodes=24, seed=30_000)
+    np.testing.assert_array_equal(learned["mu"], classical["mu"])  # the same episodes
+    assert learned["procrustes_mean"].mean() < 0.5 * classical["procrustes_mean"].mean()
+    assert learned["broken"].sum() <= classical["broken"].sum()
