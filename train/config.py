@@ -26,7 +26,7 @@ DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
         gae_lambda=0.95,
         clip_range=0.2,
         ent_coef=0.0,
-        policy_kwargs=dict(net_arch=[64, 64], log_std_init=-1.0),
+        policy_kwargs=dict(net_arch=[64, 64], log_std_init=-0.5),
     ),
     "sac": dict(
         learning_rate=3e-4,
@@ -58,16 +58,21 @@ class TrainConfig:
     scenario: str = "random"
     """Training scenario: a preset name or a .yaml/.json file (its randomisation is the
     training distribution)."""
-    timesteps: int = 2_000_000
-    """Total environment steps, counted per follower slot (SB3's num_timesteps)."""
+    timesteps: int = 32_000_000
+    """Total environment steps, counted per follower slot (SB3's num_timesteps); the default
+    is where the shipped PPO run (docs/training.md) peaked, ≈ 15 min on 2 cores."""
     num_formations: int = 128
     """Formations of the one batched VecEnv (x followers = slots). Many formations amortise
     the per-step Python cost of the scripted leader's path queries (one per path of the
     family in use); at 32 the environment took 83% of PPO's wall-clock time, at 128 …"""
     seed: int = 0
     out: str = "runs/ppo"
-    env: dict[str, Any] = field(default_factory=dict)
-    """EnvConfig options and Scenario overrides of the training env (e.g. residual: lpsi_io)."""
+    env: dict[str, Any] = field(
+        default_factory=lambda: {"action_type": "unicycle", "slip_signals": True}
+    )
+    """EnvConfig options and Scenario overrides of the training env (e.g. residual: lpsi_io).
+    Default: normalised (v, ω) commands through the wheel-speed PI loop, slip signals
+    observed — the setting that learned (docs/training.md); torque actions did not."""
     hyperparameters: dict[str, Any] = field(default_factory=dict)
     normalize_observations: bool = True
     normalize_rewards: bool = True
@@ -76,12 +81,12 @@ class TrainConfig:
     termination penalty to the size of a few bad steps, so that breaking the formation
     costs the learner no more than carrying on badly; 1e4 keeps its full weight."""
     eval_scenario: str = "held_out"
-    eval_episodes: int = 32
-    eval_freq: int = 200_000
+    eval_episodes: int = 64
+    eval_freq: int = 2_000_000
     """Evaluate on ``eval_scenario`` every this many timesteps (0: never)."""
     eval_seed: int = 10_000
     """Seed of the held-out evaluation draws (disjoint from the training seeds by default)."""
-    checkpoint_freq: int = 500_000
+    checkpoint_freq: int = 10_000_000
     """Save a checkpoint every this many timesteps (0: never)."""
     time_limit_minutes: float | None = None
     """Stop training after this many wall-clock minutes (checked every vector step)."""
