@@ -17,7 +17,7 @@ import numpy as np
 
 import baselines
 from baselines.base import Policy
-from formation_env.episode import finite_observations
+from formation_env.episode import action_scale, finite_observations
 from formation_env.observe import FormationView, follower_observations
 from formation_env.scenario import PLANTS
 
@@ -78,10 +78,7 @@ class LearnedPolicy(Policy):
             self.residual.reset(view, mask)
 
     def _scale(self, view: FormationView) -> np.ndarray:
-        robot = view.robot
-        if self.action_type == "torque":
-            return np.array([robot.torque_max, robot.torque_max])
-        return np.array([robot.speed_max, robot.turn_rate_max])
+        return action_scale(view.robot, self.action_type)
 
     def normalized_actions(
         self, view: FormationView, base_action: np.ndarray | None = None

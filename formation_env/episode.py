@@ -97,6 +97,14 @@ def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str
     return {k: v for k, v in overrides.items() if k not in config}, config
 
 
+def action_scale(robot: Any, action_type: str) -> np.ndarray:
+    """(2,) what a normalised action of ``action_type`` is multiplied by: (τ_max, τ_max) N·m
+    for "torque", (v_max m/s, ω_max rad/s) for "unicycle"."""
+    if action_type == "torque":
+        return np.array([robot.torque_max, robot.torque_max])
+    return np.array([robot.speed_max, robot.turn_rate_max])
+
+
 def finite_observations(observations: np.ndarray) -> np.ndarray:
     """float32 observations with NaN → 0 and every entry clipped to ±OBSERVATION_LIMIT."""
     return np.clip(np.nan_to_num(observations), -OBSERVATION_LIMIT, OBSERVATION_LIMIT).astype(
@@ -171,11 +179,7 @@ class FormationEpisodes:
             scenario, batch_size=batch_size, action_types=[self.leader.action_type] + types
         )
         robot = scenario.robot
-        self.action_scale = (
-            np.array([robot.torque_max, robot.torque_max])
-            if self.action_type == "torque"
-            else np.array([robot.speed_max, robot.turn_rate_max])
-        )
+        self.action_scale = action_scale(robot, self.action_type)
         self.fields = _fields(
             self.config.slip_signals, self.config.mu_estimate, self.residual is not None
         )

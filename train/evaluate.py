@@ -30,6 +30,7 @@ import agents
 import baselines
 from baselines.base import Policy
 from formation_env import reward as reward_module
+from formation_env.episode import action_scale
 from formation_env.geometry import wrap_angle
 from formation_env.observe import formation_view
 from formation_env.presets import get as get_scenario
@@ -99,11 +100,7 @@ def run_episodes(
     leader.reset(view)
     policy.reset(view)
     robot, weights = scenario.robot, reward_module.RewardWeights()
-    scale = (
-        np.array([robot.torque_max, robot.torque_max])
-        if policy.action_type == "torque"
-        else np.array([robot.speed_max, robot.turn_rate_max])
-    )
+    scale = action_scale(robot, policy.action_type)
     limit = scenario.formation_broken_distance
     cap = reward_module.BROKEN_DISTANCE_WHEN_OFF if limit is None else limit
     steps = scenario.max_steps
