@@ -60,7 +60,6 @@ def test_short_ppo_run_learns_the_easy_task(tmp_path):
     summary = train(trained)
     after = _reward(agents.load(tmp_path / "trained" / "final_model.zip"))
     assert summary["timesteps"] >= 12_000
-    print(before, after)
     assert after > before + 0.3, (before, after)  # a sign flip or broken update fails this
     assert 0.0 < summary["env_time_fraction"] < 1.0
 

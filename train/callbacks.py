@@ -8,6 +8,7 @@ loads with :func:`agents.load`.
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import agents
 from agents.policy import LearnedPolicy, Normalization
+from formation_env.presets import get as get_scenario
+from train.evaluate import run_episodes, summarize
 
 
 def normalization_of(model: Any) -> Normalization | None:
@@ -75,12 +78,8 @@ class HeldOutEvaluation(BaseCallback):
         return True
 
     def evaluate(self) -> dict[str, Any]:
-        from train.evaluate import run_episodes, summarize
-
         policy = LearnedPolicy(self.model, self.metadata, normalization_of(self.model))
-        from formation_env.presets import get
-
-        metrics = run_episodes(policy, get(self.scenario), self.episodes, self.seed)
+        metrics = run_episodes(policy, get_scenario(self.scenario), self.episodes, self.seed)
         table = summarize(metrics)["all"]
         returns = [episode["r"] for episode in self.model.ep_info_buffer or []]
         record = {
@@ -127,11 +126,7 @@ class WallClockLimit(BaseCallback):
         self._start = 0.0
 
     def _on_training_start(self) -> None:
-        import time
-
         self._start = time.perf_counter()
 
     def _on_step(self) -> bool:
-        import time
-
         return time.perf_counter() - self._start < self.seconds

@@ -112,17 +112,17 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
         )
     (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
     callbacks = []
+    evaluation = None
     if config.eval_freq > 0:
-        callbacks.append(
-            HeldOutEvaluation(
-                out,
-                metadata,
-                config.eval_scenario,
-                config.eval_episodes,
-                config.eval_seed,
-                config.eval_freq,
-            )
+        evaluation = HeldOutEvaluation(
+            out,
+            metadata,
+            config.eval_scenario,
+            config.eval_episodes,
+            config.eval_seed,
+            config.eval_freq,
         )
+        callbacks.append(evaluation)
     if config.checkpoint_freq > 0:
         callbacks.append(Checkpoints(out, metadata, config.checkpoint_freq))
     if config.time_limit_minutes is not None:
@@ -139,8 +139,8 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
             tb_log_name="run",
         )
     wall = time.perf_counter() - start
-    if callbacks and isinstance(callbacks[0], HeldOutEvaluation) and remaining > 0:
-        callbacks[0].evaluate()  # the final policy is a candidate for best_model too
+    if evaluation is not None and remaining > 0:
+        evaluation.evaluate()  # the final policy is a candidate for best_model too
     save_model(model, final, metadata)
     if isinstance(model.get_env(), VecNormalize):
         model.get_env().save(str(out / "vecnormalize.pkl"))

@@ -28,7 +28,7 @@ class PathPool:
     def __len__(self) -> int:
         return len(self.paths)
 
-    def _groups(self, index: np.ndarray | None, batch: int):
+    def _groups(self, index: np.ndarray | None):
         if len(self.paths) == 1 or index is None:
             yield self.paths[0], slice(None)
             return
@@ -41,7 +41,7 @@ class PathPool:
     ) -> PathQuery:
         """Closest-point query of formation b's point (B, 2) on path ``index[b]``."""
         points = np.asarray(points, dtype=float)
-        groups = list(self._groups(index, points.shape[0]))
+        groups = list(self._groups(index))
         if len(groups) == 1:
             return groups[0][0].query(points, segment)
         batch = points.shape[0]
@@ -66,14 +66,14 @@ class PathPool:
         points = np.asarray(points, dtype=float)
         segment = np.asarray(segment, dtype=np.int64)
         out = segment.copy()
-        for path, rows in self._groups(index, points.shape[0]):
+        for path, rows in self._groups(index):
             out[rows] = path.advance(points[rows], segment[rows])
         return out
 
     def reference(self, t: np.ndarray, index: np.ndarray | None = None) -> Reference:
         """Time-parametrised reference at per-formation times ``t`` (B,)."""
         times = np.asarray(t, dtype=float)
-        groups = list(self._groups(index, times.shape[0]))
+        groups = list(self._groups(index))
         if len(groups) == 1:
             return groups[0][0].reference(times)
         fields = {name: np.empty(times.shape) for name in Reference._fields}
