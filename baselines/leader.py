@@ -23,14 +23,17 @@ end of the active one (``Path.advance``).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from baselines import models
 from baselines.base import Policy, masked_index
 from baselines.relative import dot
 from formation_env import paths
+from formation_env.measure import FORWARD_SPEED, HEADING, LOOK_AHEAD, LOOK_AHEAD_VELOCITY, TURN_RATE
 from formation_env.observe import FormationView
 
 
@@ -98,27 +101,64 @@ class LeaderIO(_PathFollower):
     ) -> None:
         super().__init__(path, scenario, min_alignment)
         self.stiffness, self.damping, self.speed_gain = stiffness, damping, speed_gain
+        self._model: tuple | None = None  # (robot, its parameters as the law's array)
 
     def act(self, view: FormationView) -> np.ndarray:
-        h1, h1_dot, _, normal, curvature, along, shrink = self._path_frame(view)
-        heading = view.heading[:, 0]
-        v0, w = view.forward_speed[:, 0], view.turn_rate[:, 0]
-        robot = view.robot
-        offset = robot.look_ahead + robot.com_offset
-        u, n = models.unit(heading), models.normal(heading)
-        # ḧ1 = [n̂·u, L' n̂·n] (v̇0, φ̈) + n̂·(v0 φ̇ n − L' φ̇² u) − κ a²/(1 − κ h1);  ḣ2 = v̇0
-        centripetal = (v0 * w)[:, None] * n - (offset * w**2)[:, None] * u
-        wanted_h1 = -self.damping * h1_dot - self.stiffness * h1
-        wanted_h2 = -self.speed_gain * (v0 - view.leader_speed)
-        rhs1 = wanted_h1 - dot(normal, centripetal) + curvature * along**2 / shrink
-        rows = np.zeros((view.batch_size, 2, 2))
-        rows[:, 0, 0] = dot(normal, u)
-        rows[:, 0, 1] = offset * self._alignment(normal, heading)
-        rows[:, 1, 0] = 1.0
-        body = np.linalg.solve(rows, np.stack([rhs1, wanted_h2], axis=-1)[..., None])[..., 0]
-        model = models.rigid_body_acceleration(v0, w, robot)
-        torque = np.linalg.solve(model.gain, (body - model.drift)[..., None])[..., 0]
-        return np.clip(torque, -robot.torque_max, robot.torque_max)[:, None, :]
+        if self.segment is None:
+            self.reset(view)
+        motion = view.motion
+        self.segment, lateral, path_heading, curvature = self.path.frame(
+            motion[:, 0, LOOK_AHEAD : LOOK_AHEAD + 2], self.segment, view.path_index
+        )
+        if self._model is None or self._model[0] is not view.robot:
+            r = view.robot
+            values = (r.mass, r.inertia, r.wheel_inertia, r.wheel_radius, r.half_axle)
+            values += (r.com_offset, r.look_ahead, r.torque_max)
+            self._model = r, np.array(values)
+        gains = self.stiffness, self.damping, self.speed_gain, self.min_alignment
+        torque = _io_torques(
+            motion, lateral, path_heading, curvature, view.leader_speed, self._model[1], *gains
+        )
+        return torque[:, None, :]
+
+
+@njit(cache=True)
+def _io_torques(
+    motion, lateral, path_heading, curvature, desired_speed, model, stiffness, damping,
+    speed_gain, min_alignment,
+):  # fmt: skip
+    """LeaderIO's torques (B, 2) from the leader's channels of the motion buffer, per formation
+    in scalar code; ``model`` = (M, I, Iw, r, b, d, L, τ_max). With L' = L + d:
+    ḧ1 = [n̂·u, L' n̂·n] (v̇0, φ̈) + n̂·(v0 φ̇ n − L' φ̇² u) − κ a²/(1 − κ h1),  ḣ2 = v̇0;
+    (v̇0, φ̈) of model 1.2 = gain τ + drift (baselines.models.rigid_body_acceleration):
+    (M + 2Iw/r²) v̇0 = (τ1 + τ2)/r + M d φ̇²,  (I + M d² + 2Iw b²/r²) φ̈ = b(τ1 − τ2)/r − M d v0 φ̇."""
+    mass, inertia, wheel_inertia, radius, half_axle, offset, look_ahead, torque_max = model
+    arm = look_ahead + offset
+    body_mass = mass + 2.0 * wheel_inertia / radius**2
+    body_inertia = inertia + mass * offset**2 + 2.0 * wheel_inertia * half_axle**2 / radius**2
+    out = np.empty((lateral.size, 2))
+    for b in range(lateral.size):
+        leader = motion[b, 0]
+        tx, ty = math.cos(path_heading[b]), math.sin(path_heading[b])  # t̂; n̂ = (−ty, tx)
+        ux, uy = math.cos(leader[HEADING]), math.sin(leader[HEADING])  # u; n = (−uy, ux)
+        px, py = leader[LOOK_AHEAD_VELOCITY], leader[LOOK_AHEAD_VELOCITY + 1]
+        along = tx * px + ty * py
+        h1_dot = -ty * px + tx * py
+        shrink = 1.0 - curvature[b] * lateral[b]
+        v0, w = leader[FORWARD_SPEED], leader[TURN_RATE]
+        normal_u = -ty * ux + tx * uy  # n̂·u
+        normal_n = ty * uy + tx * ux  # n̂·n = cos(φ − θ_path)
+        centripetal = v0 * w * normal_n - arm * w * w * normal_u  # n̂·(v0 φ̇ n − L' φ̇² u)
+        wanted_h1 = -damping * h1_dot - stiffness * lateral[b]
+        v0_dot = -speed_gain * (v0 - desired_speed[b])
+        rhs = wanted_h1 - centripetal + curvature[b] * along * along / shrink
+        turn_dot = (rhs - normal_u * v0_dot) / (arm * max(normal_n, min_alignment))
+        push = (v0_dot - mass * offset * w * w / body_mass) * radius * body_mass  # τ1 + τ2
+        twist = (turn_dot + mass * offset * v0 * w / body_inertia) * radius * body_inertia
+        twist = twist / half_axle  # τ1 − τ2
+        out[b, 0] = min(max(0.5 * (push + twist), -torque_max), torque_max)
+        out[b, 1] = min(max(0.5 * (push - twist), -torque_max), torque_max)
+    return out
 
 
 class LeaderSlip(_PathFollower):

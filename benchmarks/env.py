@@ -3,8 +3,9 @@
 Usage: python benchmarks/env.py [--repeats 5] [--json]
 
 - parallel_env, slip plant, leader + 2 followers, control 20 ms (20 RK4 substeps): env-steps/s
-  and the split between the physics (BatchSim.step) and everything else (scripted leader,
-  observations, rewards, infos, dict assembly);
+  (plain env) and the split of the step time (timers around the parts of a second env):
+  physics, scripted leader, observation, reward + termination, rest (PettingZoo dicts, infos,
+  validation);
 - PettingZoo's own performance_benchmark on the AEC env;
 - make_vec_env, slip plant, 4096 formations x 2 followers: follower-steps/s;
 - one rgb_array frame at 600x600.
@@ -23,32 +24,69 @@ import numpy as np
 FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
 
 
-def _parallel(steps: int) -> tuple[float, float]:
-    """(env-steps/s, fraction of the time in BatchSim.step)."""
+PARTS = ("physics", "leader", "observation_reward", "face", "rest")
+
+
+def _parallel_env():
     from formation_env import parallel_env
 
     env = parallel_env("paper_b_mu07", formation_broken_distance=None, **FAST)
     env.reset(seed=0)
-    sim = env.episodes.sim
-    physics = [0.0]
-    inner = sim.step
-
-    def timed(actions):
-        start = time.perf_counter()
-        inner(actions)
-        physics[0] += time.perf_counter() - start
-
-    sim.step = timed
     actions = {a: np.array([0.1, 0.1]) for a in env.possible_agents}
+    return env, actions
+
+
+def _run(env, actions, steps: int) -> float:
     env.step(actions)
-    physics[0] = 0.0
     start = time.perf_counter()
     for _ in range(steps):
         if not env.agents:
             env.reset()
         env.step(actions)
-    elapsed = time.perf_counter() - start
-    return steps / elapsed, physics[0] / elapsed
+    return time.perf_counter() - start
+
+
+def _parallel(steps: int) -> float:
+    """env-steps/s of the plain env."""
+    env, actions = _parallel_env()
+    return steps / _run(env, actions, steps)
+
+
+def _split(steps: int) -> dict[str, float]:
+    """Microseconds per step in each part (timers wrapped around the parts of one env):
+    physics = BatchSim.step (the compiled kernel and its Python wrapper); leader = the scripted
+    leader's law (path frame + law); observation_reward = the measurement (FormationView), the
+    observation vectors, d_P, errors, collisions, reward terms and episode-end flags (one
+    compiled call and its wrapper); face = the PettingZoo face around FormationEpisodes.step
+    (action dict to array, the observation/reward/flag dicts and the infos); rest = action
+    validation and clipping, the command array, glue (and the timers themselves)."""
+    env, actions = _parallel_env()
+    episodes = env.episodes
+    spent = dict.fromkeys(PARTS[:3], 0.0)
+
+    def timed(part, inner):
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            out = inner(*args, **kwargs)
+            spent[part] += time.perf_counter() - start
+            return out
+
+        return call
+
+    episodes.sim.step = timed("physics", episodes.sim.step)
+    episodes.leader.act = timed("leader", episodes.leader.act)
+    inner_step = episodes.step
+    episodes.step = timed("episodes", inner_step)
+    spent["episodes"] = 0.0
+    episodes._observe_and_score = timed("observation_reward", episodes._observe_and_score)
+    _run(env, actions, 10)
+    spent.update(dict.fromkeys(spent, 0.0))
+    elapsed = _run(env, actions, steps)
+    micro = {part: spent[part] * 1e6 / steps for part in spent}
+    inside = micro.pop("episodes")  # FormationEpisodes.step: everything but the face
+    micro["face"] = elapsed * 1e6 / steps - inside
+    micro["rest"] = inside - sum(micro[p] for p in PARTS[:3])
+    return micro
 
 
 def _vec(steps: int, formations: int = 4096) -> float:
@@ -86,12 +124,19 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    runs = [_parallel(2000) for _ in range(args.repeats)]
-    rate = statistics.median(r[0] for r in runs)
-    share = statistics.median(r[1] for r in runs)
+    rate = statistics.median(_parallel(2000) for _ in range(args.repeats))
+    splits = [_split(2000) for _ in range(args.repeats)]
+    micro = {part: statistics.median(s[part] for s in splits) for part in PARTS}
+    total = sum(micro.values())
+    print(f"parallel_env slip L+2F, 20 ms control: {rate:,.0f} env-steps/s")
+    assembly = micro["observation_reward"] + micro["face"]
     print(
-        f"parallel_env slip L+2F, 20 ms control: {rate:,.0f} env-steps/s (physics {share:.0%}"
-        f" of the time, observation/reward/leader/infos {1 - share:.0%})"
+        f"  observation + reward/termination + dict and info assembly {assembly:.1f} us vs "
+        f"physics {micro['physics']:.1f} us per step"
+    )
+    print(
+        "  split of a step (us, share; timers around the parts): "
+        + ", ".join(f"{p} {micro[p]:.1f} ({micro[p] / total:.0%})" for p in PARTS)
     )
     from pettingzoo.test import performance_benchmark
 
@@ -106,7 +151,7 @@ def main() -> None:
     if args.json:
         print(json.dumps({
             "parallel_env_steps_per_s": round(rate, 1),
-            "parallel_env_physics_fraction": round(share, 3),
+            "parallel_env_split_us": {p: round(micro[p], 2) for p in PARTS},
             "vec_env_4096_follower_steps_per_s": round(vec, 1),
             "rgb_array_frame_ms": round(frame, 3),
         }))  # fmt: skip

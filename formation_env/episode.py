@@ -13,9 +13,17 @@ from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 
+from formation_env import outcome
 from formation_env import reward as reward_module
-from formation_env.observe import FormationView, follower_observations, formation_view
+from formation_env.observe import (
+    FormationView,
+    follower_observations,
+    formation_view,
+    measured_view,
+    measurement_buffers,
+)
 from formation_env.observe import observation_fields as _fields
 from formation_env.scenario import Scenario
 from formation_env.sim import BatchSim
@@ -107,9 +115,23 @@ def action_scale(robot: Any, action_type: str) -> np.ndarray:
 
 def finite_observations(observations: np.ndarray) -> np.ndarray:
     """float32 observations with NaN → 0 and every entry clipped to ±OBSERVATION_LIMIT."""
-    return np.clip(np.nan_to_num(observations), -OBSERVATION_LIMIT, OBSERVATION_LIMIT).astype(
-        np.float32
-    )
+    observations = np.ascontiguousarray(observations, dtype=float)
+    return _finite32(observations.reshape(-1), OBSERVATION_LIMIT).reshape(observations.shape)
+
+
+@njit(cache=True)
+def _clipped(actions):
+    """A copy of the (finite) actions clipped to [−1, 1]."""
+    return np.minimum(np.maximum(actions, -1.0), 1.0)
+
+
+@njit(cache=True)
+def _finite32(values, limit):
+    out = np.empty(values.size, dtype=np.float32)
+    for i in range(values.size):
+        v = values[i]
+        out[i] = 0.0 if v != v else min(max(v, -limit), limit)
+    return out
 
 
 class StepResult(NamedTuple):
@@ -119,6 +141,28 @@ class StepResult(NamedTuple):
     truncated: np.ndarray  # (B,) bool
     info: dict[str, Any]  # batched: procrustes (B,), distance_error, bearing_error (B, F),
     # reward_terms {term: (B, F)}, termination (list of B reasons or None), time (B,)
+
+
+def follower_infos(info: dict[str, Any], formation: int = 0) -> list[dict[str, Any]]:
+    """One formation's per-follower info dicts from a batched ``StepResult.info``: d_P, own
+    e_l and e_ψ, the reward terms, the termination reason and the time (plain floats)."""
+    terms = info["reward_terms"].array[formation].tolist()
+    distance = info["distance_error"][formation].tolist()
+    bearing = info["bearing_error"][formation].tolist()
+    procrustes, time = float(info["procrustes"][formation]), float(info["time"][formation])
+    reason = info["termination"][formation]
+    names = reward_module.REWARD_TERMS
+    return [
+        {
+            "procrustes": procrustes,
+            "distance_error": e_l,
+            "bearing_error": e_psi,
+            "reward_terms": dict(zip(names, row)),  # noqa: B905 (both have 5 entries)
+            "termination": reason,
+            "time": time,
+        }
+        for e_l, e_psi, row in zip(distance, bearing, terms)  # noqa: B905
+    ]
 
 
 class FormationEpisodes:
@@ -162,7 +206,7 @@ class FormationEpisodes:
         self.leader = baselines.make(leader_name, scenario=scenario)
         self.leader.check_plant(scenario.plant)
         followers = scenario.num_followers
-        self.learners = np.arange(followers) if learners is None else np.asarray(learners)
+        self.learners = np.arange(followers) if learners is None else np.asarray(learners, np.int64)
         if self.learners.size == 0 or not set(self.learners.tolist()) <= set(range(followers)):
             raise ValueError(f"learners = {learners!r}: follower indices in [0, {followers})")
         self.teammates = None
@@ -192,10 +236,31 @@ class FormationEpisodes:
         self._commands = np.zeros((self.config.action_delay + 1, batch_size, self.num_followers, 2))
         self._fresh = np.ones(batch_size, dtype=bool)  # delay line not yet filled
         self.view: FormationView = formation_view(self.sim)
+        every = self.learners.size == followers and (self.learners == np.arange(followers)).all()
+        self._learner_slots = slice(1, None) if every else 1 + self.learners
+        self._max_steps = scenario.max_steps
+        robot = scenario.robot
+        self._observation_model = np.array(
+            [
+                robot.com_offset,
+                robot.wheel_radius,
+                robot.half_axle,
+                scenario.traction.velocity_epsilon,
+            ]
+        )
+        broken = scenario.formation_broken_distance
+        self._limits = (  # of the episode-end rules, as outcome.step_outcome takes them
+            -1.0 if scenario.collision_radius is None else scenario.collision_radius,
+            np.inf if broken is None else broken,
+            reward_module.BROKEN_DISTANCE_WHEN_OFF if broken is None else broken,
+        )
+        w = self.config.reward
+        self._weights = np.array([w.procrustes, w.distance, w.bearing, w.effort, w.termination])
 
     # --- observations ---------------------------------------------------------------------
     def _measure(self) -> np.ndarray:
-        obs = follower_observations(self.view, self.config.slip_signals, self.config.mu_estimate)
+        config = self.config
+        obs = follower_observations(self.view, config.slip_signals, config.mu_estimate)
         obs = obs[:, self.learners]
         if self.residual is not None:  # the baseline acts once per view; its action is observed
             self._base_action = self.residual.act(self.view)[:, self.learners]
@@ -207,6 +272,8 @@ class FormationEpisodes:
     def _push(self, obs: np.ndarray, reset_index: np.ndarray | None = None) -> np.ndarray:
         """Delay line: returns the observation ``observation_delay`` steps old; formations just
         reset see their reset observation until the line has filled."""
+        if self.config.observation_delay == 0:
+            return obs
         if reset_index is not None:
             self._history[:, reset_index] = obs[reset_index]
         else:
@@ -239,6 +306,8 @@ class FormationEpisodes:
         expected = (self.batch_size, self.num_followers, 2)
         if actions.shape != expected:
             raise ValueError(f"actions shape {actions.shape} != {expected}")
+        if np.isfinite(actions).all():
+            return actions
         bad = ~np.isfinite(actions).all(axis=-1)
         if bad.any():
             b, j = np.argwhere(bad)[0]
@@ -248,19 +317,18 @@ class FormationEpisodes:
             )
         return actions
 
-    def step(self, actions: np.ndarray) -> StepResult:
+    def step(self, actions: np.ndarray, names: list[str] | None = None) -> StepResult:
         """Advance every formation one control step. ``actions`` (B, F, 2) normalised to
-        [−1, 1] (finite values beyond are clipped); NaN/inf raise before any state changes."""
-        actions = np.clip(self.check_actions(actions), -1.0, 1.0)
+        [−1, 1] (finite values beyond are clipped); NaN/inf raise before any state changes,
+        naming the agent (``names``: the agents' names, by follower)."""
+        actions = _clipped(self.check_actions(actions, names))
         full = np.empty((self.batch_size, self.scenario.num_robots, 2))
         full[:, :1] = self.leader.act(self.view)
         if self.teammates is not None:
             full[:, 1:] = self.teammates.act(self.view)
-        full[:, 1 + self.learners] = self._delayed(self._commands_of(actions))
+        full[:, self._learner_slots] = self._delayed(self._commands_of(actions))
         self.sim.step(full)
-        self.view = formation_view(self.sim)
-        observations = self._push(self._measure())
-        return self._outcome(observations, actions)
+        return self._observe_and_score(actions)
 
     def _commands_of(self, actions: np.ndarray) -> np.ndarray:
         """Physical commands (B, F_learn, 2) of normalised actions (+ the residual baseline)."""
@@ -277,54 +345,36 @@ class FormationEpisodes:
         self._commands[-1] = commands
         return self._commands[0]
 
-    def _outcome(self, observations: np.ndarray, actions: np.ndarray) -> StepResult:
-        s, view = self.scenario, self.view
-        procrustes = self.sim.shape_distortion()
-        distance_error = (view.distance - view.desired_distance)[:, self.learners]
-        bearing_error = np.angle(np.exp(1j * (view.bearing - view.desired_bearing)))
-        bearing_error = bearing_error[:, self.learners]
-        reasons = {
-            "diverged": self.sim.diverged.copy(),
-            "collision": self._collisions(),
-            "formation_broken": (
-                procrustes > s.formation_broken_distance
-                if s.formation_broken_distance is not None
-                else np.zeros(self.batch_size, dtype=bool)
-            ),
-        }
-        terminated = reasons["diverged"] | reasons["collision"] | reasons["formation_broken"]
-        steps_left = np.where(terminated, np.maximum(s.max_steps - self.sim.steps, 0), 0)
-        terms = reward_module.reward_terms(
-            self.config.reward,
-            procrustes,
-            distance_error,
-            bearing_error,
-            actions,
-            steps_left,
-            s.formation_broken_distance,
-        )
-        rewards = reward_module.total(terms, self.config.team_reward)
-        truncated = self.sim.steps >= s.max_steps
+    def _observe_and_score(self, actions: np.ndarray) -> StepResult:
+        """The new view, the observations and the outcome of the step just taken: one compiled
+        call (``outcome.observe_and_score``); with a residual baseline or observation noise
+        the observations are then built from the view (``_measure``)."""
+        sim, config, (radius, broken, penalty_distance) = self.sim, self.config, self._limits
+        motion, errors = measurement_buffers(sim)
+        fast = self.residual is None and config.observation_noise == 0
+        observations, procrustes, distance_error, bearing_error, code, terms, rewards = (
+            outcome.observe_and_score(
+                sim._plant_code, sim._full_state, sim.last_action, sim.applied_torque, sim.mu,
+                sim.params, sim._parents, motion, errors, sim._desired_distance,
+                sim._desired_bearing, self._observation_model, config.slip_signals,
+                config.mu_estimate, fast, self.learners, OBSERVATION_LIMIT, radius, broken,
+                sim.diverged, sim.steps, self._max_steps, actions, self._weights,
+                penalty_distance, config.team_reward,
+            )
+        )  # fmt: skip
+        self.view = measured_view(sim, motion, errors)
+        observations = self._push(observations if fast else self._measure())
+        codes = code.tolist()
         termination: list[str | None] = [None] * self.batch_size
-        for name in reversed(TERMINATIONS):  # the first in TERMINATIONS wins
-            for b in np.flatnonzero(reasons[name]):
-                termination[b] = name
+        if any(codes):
+            termination = [None if c == 0 else TERMINATIONS[c - 1] for c in codes]
         info = {
             "procrustes": procrustes,
             "distance_error": distance_error,
             "bearing_error": bearing_error,
-            "reward_terms": terms,
+            "reward_terms": reward_module.RewardTerms(terms),
             "termination": termination,
-            "time": self.sim.time.copy(),
+            "time": sim.time.copy(),
         }
-        return StepResult(observations, rewards, terminated, truncated, info)
-
-    def _collisions(self) -> np.ndarray:
-        radius = self.scenario.collision_radius
-        if radius is None:
-            return np.zeros(self.batch_size, dtype=bool)
-        points = self.view.position
-        gaps = np.linalg.norm(points[:, :, None] - points[:, None, :], axis=-1)
-        robots = points.shape[1]
-        gaps[:, np.arange(robots), np.arange(robots)] = np.inf
-        return (gaps < 2 * radius).any(axis=(1, 2))
+        truncated = sim.steps >= self._max_steps
+        return StepResult(observations, rewards, code > 0, truncated, info)

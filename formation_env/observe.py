@@ -18,44 +18,71 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formation_env.dynamics import kinematic, rigid, slip
-from formation_env.dynamics.quantities import look_ahead_motion, look_ahead_offset
+from formation_env import measure
 from formation_env.params import RobotParams, TractionParams
 from formation_env.sim import BatchSim
+
+PLANT_CODES = {"kinematic": measure.KINEMATIC, "rigid": measure.RIGID, "slip": measure.SLIP}
+
+
+def _channels(buffer: str, first: int, count: int = 1, doc: str = "") -> property:
+    """A read-only field of the view: channels ``first`` (``count`` > 1: a vector) of one of
+    its measurement buffers."""
+    index = first if count == 1 else slice(first, first + count)
+
+    def get(self: FormationView) -> np.ndarray:
+        return getattr(self, buffer)[..., index]
+
+    return property(get, doc=doc)
 
 
 @dataclass(frozen=True)
 class FormationView:
-    """Batched over B formations of R robots (robot 0 the leader, F = R − 1 followers)."""
+    """Batched over B formations of R robots (robot 0 the leader, F = R − 1 followers).
+
+    The measured fields are views into two buffers filled by one compiled call
+    (:func:`formation_env.measure.measure`): ``motion`` (B, R, channels) and ``errors``
+    (B, F, 3). A view is a snapshot: the next step fills new buffers."""
 
     time: np.ndarray  # (B,) s
     control_dt: float  # s
     plant: str
-    position: np.ndarray  # (B, R, 2) reference point: P0 (kinematic) or Pc, m
-    heading: np.ndarray  # (B, R) rad (unwrapped)
-    velocity: np.ndarray  # (B, R, 2) true velocity of the reference point, m/s
-    turn_rate: np.ndarray  # (B, R) rad/s
-    forward_speed: np.ndarray  # (B, R) v0, m/s
-    turn_acceleration: np.ndarray  # (B, R) rad/s²
-    wheel_speeds: np.ndarray  # (B, R, 2) rad/s (zeros on the kinematic plant)
-    look_ahead: np.ndarray  # (B, R, 2) look-ahead points, m
-    look_ahead_velocity: np.ndarray  # (B, R, 2) m/s
-    look_ahead_acceleration: np.ndarray  # (B, R, 2) m/s²
-    distance: np.ndarray  # (B, F) l to the direct leader, m
-    bearing: np.ndarray  # (B, F) ψ, rad
-    relative_heading: np.ndarray  # (B, F) γ = θ_k + ψ − θ_j, rad
+    motion: np.ndarray  # (B, R, measure.MOTION_CHANNELS)
+    errors: np.ndarray  # (B, F, 3): l, ψ, γ
     parents: np.ndarray  # (R,) direct leader of each robot, −1 for the leader
     desired_distance: np.ndarray  # (F,) l_d, m
     desired_bearing: np.ndarray  # (F,) ψ_d, rad
     leader_speed: np.ndarray  # (B,) the leader's desired speed, m/s
     path_index: np.ndarray  # (B,) entry of the scenario's path family the leader follows
-    applied_torque: np.ndarray  # (B, R, 2) N·m, mean over the last control step
-    last_action: np.ndarray  # (B, R, 2) the last actions after clipping
-    # --- the model a model-based controller may know -------------------------------------
+    # --- the model a model-based controller may know (with ``mu`` below) -------------------
     robot: RobotParams
     traction: TractionParams
-    mu: np.ndarray  # (B, R) friction coefficient under each robot
     offset: float  # look-ahead distance from the axle centre P0: L or L + d, m
+
+    position = _channels("motion", measure.POSITION, 2, "(B, R, 2) reference point: P0 "
+                         "(kinematic) or Pc, m")  # fmt: skip
+    heading = _channels("motion", measure.HEADING, 1, "(B, R) rad (unwrapped)")
+    velocity = _channels("motion", measure.VELOCITY, 2, "(B, R, 2) true velocity of the "
+                         "reference point, m/s")  # fmt: skip
+    turn_rate = _channels("motion", measure.TURN_RATE, 1, "(B, R) rad/s")
+    forward_speed = _channels("motion", measure.FORWARD_SPEED, 1, "(B, R) v0, m/s")
+    turn_acceleration = _channels("motion", measure.TURN_ACCELERATION, 1, "(B, R) rad/s²")
+    wheel_speeds = _channels("motion", measure.WHEEL_SPEEDS, 2, "(B, R, 2) rad/s (zeros on "
+                             "the kinematic plant)")  # fmt: skip
+    look_ahead = _channels("motion", measure.LOOK_AHEAD, 2, "(B, R, 2) look-ahead points, m")
+    look_ahead_velocity = _channels("motion", measure.LOOK_AHEAD_VELOCITY, 2, "(B, R, 2) m/s")
+    look_ahead_acceleration = _channels(
+        "motion", measure.LOOK_AHEAD_ACCELERATION, 2, "(B, R, 2) m/s²"
+    )
+    applied_torque = _channels("motion", measure.APPLIED_TORQUE, 2, "(B, R, 2) N·m, mean "
+                               "over the last control step")  # fmt: skip
+    last_action = _channels("motion", measure.LAST_ACTION, 2, "(B, R, 2) the last actions "
+                            "after clipping")  # fmt: skip
+    mu = _channels("motion", measure.MU, 1, "(B, R) friction coefficient under each robot")
+    distance = _channels("errors", measure.DISTANCE, 1, "(B, F) l to the direct leader, m")
+    bearing = _channels("errors", measure.BEARING, 1, "(B, F) ψ, rad")
+    relative_heading = _channels("errors", measure.RELATIVE_HEADING, 1, "(B, F) γ = θ_k + ψ "
+                                 "− θ_j, rad")  # fmt: skip
 
     @property
     def batch_size(self) -> int:
@@ -63,61 +90,43 @@ class FormationView:
 
     @property
     def num_followers(self) -> int:
-        return self.distance.shape[1]
+        return self.errors.shape[1]
 
 
 def formation_view(sim: BatchSim) -> FormationView:
-    """Measure every formation of ``sim`` (no state changes)."""
+    """Measure every formation of ``sim`` (no state changes; one compiled call,
+    :func:`formation_env.measure.measure`)."""
+    motion, errors = measurement_buffers(sim)
+    measure.measure(
+        sim._plant_code, sim._full_state, sim.last_action, sim.applied_torque, sim.mu,
+        sim.params, sim._parents, motion, errors,
+    )  # fmt: skip
+    return measured_view(sim, motion, errors)
+
+
+def measurement_buffers(sim: BatchSim) -> tuple[np.ndarray, np.ndarray]:
+    """Fresh (unfilled) ``motion`` and ``errors`` buffers for :func:`measure.measure`."""
+    batch, robots = sim.batch_size, sim.num_robots
+    return np.empty((batch, robots, measure.MOTION_CHANNELS)), np.empty((batch, robots - 1, 3))
+
+
+def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> FormationView:
+    """The view of ``sim`` over buffers that :func:`measure.measure` has just filled."""
     s = sim.scenario
-    state = sim.state
-    motion = sim.kinematics()
-    held = sim.applied_torque
-    command = sim.last_action if sim.plant == "kinematic" else None
-    if sim.plant == "kinematic":
-        derivative = kinematic.derivatives(state, sim.last_action, s.robot)
-        turn_acceleration = np.zeros(state.shape[:2])
-        wheels = np.zeros((*state.shape[:2], 2))
-    elif sim.plant == "rigid":
-        derivative = rigid.derivatives(state, held, s.robot)
-        turn_acceleration = s.robot.wheel_radius * (derivative[..., 3] - derivative[..., 4])
-        turn_acceleration = turn_acceleration / (2 * s.robot.half_axle)
-        wheels = state[..., 3:5]
-    else:
-        derivative = slip.derivatives(state, held, s.robot, s.traction, sim.mu)
-        turn_acceleration = derivative[..., 5]
-        wheels = state[..., 6:8]
-    point, point_velocity, point_acceleration = look_ahead_motion(
-        state, derivative, sim.plant, s.robot, command
-    )
-    distance, bearing, gamma = sim.formation_errors()
     return FormationView(
         time=sim.time.copy(),
         control_dt=s.sim.control_dt,
         plant=sim.plant,
-        position=motion.position.copy(),
-        heading=motion.heading.copy(),
-        velocity=motion.velocity,
-        turn_rate=motion.turn_rate,
-        forward_speed=motion.forward_speed,
-        turn_acceleration=turn_acceleration,
-        wheel_speeds=np.array(wheels),
-        look_ahead=point,
-        look_ahead_velocity=point_velocity,
-        look_ahead_acceleration=point_acceleration,
-        distance=distance,
-        bearing=bearing,
-        relative_heading=gamma,
-        parents=np.asarray((-1, *s.parents)),
-        desired_distance=np.asarray(s.desired_distance, dtype=float),
-        desired_bearing=np.asarray(s.desired_bearing, dtype=float),
+        motion=motion,
+        errors=errors,
+        parents=sim._parents,
+        desired_distance=sim._desired_distance,
+        desired_bearing=sim._desired_bearing,
         leader_speed=sim.leader_speed.copy(),
         path_index=sim.path_index.copy(),
-        applied_torque=held.copy(),
-        last_action=sim.last_action.copy(),
         robot=s.robot,
         traction=s.traction,
-        mu=sim.mu.copy(),
-        offset=look_ahead_offset(sim.plant, s.robot),
+        offset=sim.look_ahead_offset,
     )
 
 
@@ -169,70 +178,14 @@ def observation_fields(
     )
 
 
-def _in_frame(vectors: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    """World vectors (..., 2) expressed in the frame of heading (...)."""
-    c, s = np.cos(heading), np.sin(heading)
-    return np.stack(
-        [c * vectors[..., 0] + s * vectors[..., 1], -s * vectors[..., 0] + c * vectors[..., 1]],
-        axis=-1,
-    )
-
-
 def follower_observations(
     view: FormationView, slip_signals: bool = False, mu_estimate: bool = False
 ) -> np.ndarray:
-    """(B, F, n) follower observations in each follower's own frame (see OBSERVATION_FIELDS)."""
-    from formation_env.dynamics.quantities import slip_angle, slip_ratios
-    from formation_env.geometry import wrap_angle
-
-    parents = view.parents[1:]
-    heading = view.heading[:, 1:]
-    rho = view.look_ahead[:, 1:] - view.look_ahead[:, parents]
-    rho_dot = view.look_ahead_velocity[:, 1:] - view.look_ahead_velocity[:, parents]
-    l = np.maximum(view.distance, 1e-9)
-    distance_rate = np.sum(rho * rho_dot, axis=-1) / l
-    bearing_rate = (rho[..., 0] * rho_dot[..., 1] - rho[..., 1] * rho_dot[..., 0]) / l**2
-    bearing_rate = bearing_rate - view.turn_rate[:, parents]
-    normal = np.stack([-np.sin(heading), np.cos(heading)], axis=-1)
-    lateral = np.sum(view.velocity[:, 1:] * normal, axis=-1)
-    if view.plant != "kinematic":
-        lateral = lateral - view.robot.com_offset * view.turn_rate[:, 1:]
-    leader_acc = _in_frame(view.look_ahead_acceleration[:, parents], heading)
-    columns = [
-        view.distance - view.desired_distance,
-        wrap_angle(view.bearing - view.desired_bearing),
-        distance_rate,
-        bearing_rate,
-        np.sin(view.relative_heading),
-        np.cos(view.relative_heading),
-        view.forward_speed[:, 1:],
-        view.turn_rate[:, 1:],
-        lateral,
-        view.wheel_speeds[:, 1:, 0],
-        view.wheel_speeds[:, 1:, 1],
-        view.forward_speed[:, parents],
-        view.turn_rate[:, parents],
-        leader_acc[..., 0],
-        leader_acc[..., 1],
-        view.turn_acceleration[:, parents],
-        view.distance,
-        np.sin(view.bearing),
-        np.cos(view.bearing),
-    ]
-    if slip_signals:
-        if view.plant == "slip":
-            state = np.concatenate(
-                [view.position[:, 1:], heading[..., None], view.velocity[:, 1:],
-                 view.turn_rate[:, 1:, None], view.wheel_speeds[:, 1:]], axis=-1,
-            )  # fmt: skip
-            ratios = slip_ratios(state, view.robot, view.traction)
-            columns += [
-                ratios[..., 0],
-                ratios[..., 1],
-                slip_angle(state, view.robot, view.traction),
-            ]
-        else:
-            columns += [np.zeros_like(lateral)] * 3
-    if mu_estimate:
-        columns.append(view.mu[:, 1:])
-    return np.stack(columns, axis=-1)
+    """(B, F, n) follower observations in each follower's own frame (see OBSERVATION_FIELDS;
+    one compiled call, :func:`formation_env.measure.observations`)."""
+    robot = view.robot
+    return measure.observations(
+        view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
+        PLANT_CODES[view.plant], robot.com_offset, robot.wheel_radius, robot.half_axle,
+        view.traction.velocity_epsilon, slip_signals, mu_estimate,
+    )  # fmt: skip

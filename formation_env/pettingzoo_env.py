@@ -11,7 +11,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from formation_env.episode import EnvConfig, FormationEpisodes, split_overrides
+from formation_env.episode import EnvConfig, FormationEpisodes, follower_infos, split_overrides
 from formation_env.face_render import FaceRendering
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
@@ -116,6 +116,7 @@ class FormationParallelEnv(ParallelEnv):
         self.render_mode = render_mode
         self.episodes = FormationEpisodes(self.scenario, 1, EnvConfig(**config))
         self.possible_agents = [f"follower_{j}" for j in range(self.scenario.num_followers)]
+        self._agent_set = frozenset(self.possible_agents)
         self.agents: list[str] = []
         self._rendering = FaceRendering(self.scenario, render_mode)
         n = self.episodes.observation_size
@@ -159,38 +160,30 @@ class FormationParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, np.ndarray]):
         if not self.agents:  # after the end: nothing lives (PettingZoo convention)
             return {}, {}, {}, {}, {}
-        unknown = sorted(set(actions) - set(self.agents))
-        if unknown:
-            raise ValueError(f"actions for unknown or finished agent(s) {unknown}")
-        missing = sorted(set(self.agents) - set(actions))
-        if missing:
+        if actions.keys() != self._agent_set:
+            unknown = sorted(set(actions) - self._agent_set)
+            if unknown:
+                raise ValueError(f"actions for unknown or finished agent(s) {unknown}")
+            missing = sorted(self._agent_set - set(actions))
             raise ValueError(f"missing actions for agent(s) {missing}")
-        batch = np.zeros((1, len(self.possible_agents), 2))
-        for j, agent in enumerate(self.possible_agents):
-            action = np.asarray(actions[agent], dtype=float)
-            if action.shape != (2,):
-                raise ValueError(f"action of {agent} has shape {action.shape}; expected (2,)")
-            batch[0, j] = action
-        self.episodes.check_actions(batch, self.possible_agents)
-        result = self.episodes.step(batch)
-        info = result.info
+        try:
+            batch = np.array([[actions[a] for a in self.possible_agents]], dtype=float)
+        except ValueError:  # ragged: found below
+            batch = None
+        if batch is None or batch.shape != (1, len(self.possible_agents), 2):
+            for agent in self.possible_agents:
+                shape = np.shape(actions[agent])
+                if shape != (2,):
+                    raise ValueError(f"action of {agent} has shape {shape}; expected (2,)")
+        result = self.episodes.step(batch, self.possible_agents)
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         agents = self.agents
-        obs = {a: result.observations[0, j] for j, a in enumerate(agents)}
-        rewards = {a: float(result.rewards[0, j]) for j, a in enumerate(agents)}
-        terminations = {a: terminated for a in agents}
-        truncations = {a: truncated and not terminated for a in agents}
-        infos = {
-            a: {
-                "procrustes": float(info["procrustes"][0]),
-                "distance_error": float(info["distance_error"][0, j]),
-                "bearing_error": float(info["bearing_error"][0, j]),
-                "reward_terms": {k: float(v[0, j]) for k, v in info["reward_terms"].items()},
-                "termination": info["termination"][0],
-                "time": float(info["time"][0]),
-            }
-            for j, a in enumerate(agents)
-        }
+        observations = result.observations[0]
+        obs = {a: observations[j] for j, a in enumerate(agents)}
+        rewards = dict(zip(agents, result.rewards[0].tolist(), strict=True))
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated and not terminated)
+        infos = dict(zip(agents, follower_infos(result.info), strict=True))
         if terminated or truncated:
             self.agents = []
         if self.render_mode == "human":

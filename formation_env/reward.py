@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -42,7 +44,7 @@ BROKEN_DISTANCE_WHEN_OFF = 10.0
 """D of the termination penalty when the scenario has no formation_broken_distance, m."""
 
 
-def reward_terms(
+def compute(
     weights: RewardWeights,
     procrustes: np.ndarray,
     distance_error: np.ndarray,
@@ -50,26 +52,62 @@ def reward_terms(
     actions: np.ndarray,
     terminated_steps_left: np.ndarray | None = None,
     broken_distance: float | None = None,
-) -> dict[str, np.ndarray]:
-    """Each term (B, F), already weighted and signed (they sum to the reward). ``procrustes``
-    is (B,), the errors (B, F), ``actions`` (B, F, 2) normalised; ``terminated_steps_left``
-    (B,) the control steps left for formations that terminated this step (0 otherwise)."""
-    shape = distance_error.shape
-    steps_left = np.zeros(shape[0]) if terminated_steps_left is None else terminated_steps_left
+    team: bool = False,
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """(terms, rewards): each term (B, F), already weighted and signed, and the rewards (B, F),
+    their sum (``team``: its mean over the followers). ``procrustes`` is (B,), the errors
+    (B, F), ``actions`` (B, F, 2) normalised; ``terminated_steps_left`` (B,) the control steps
+    left for formations that terminated this step (0 otherwise)."""
+    steps_left = (
+        np.zeros(len(procrustes)) if terminated_steps_left is None else terminated_steps_left
+    )
     scale = BROKEN_DISTANCE_WHEN_OFF if broken_distance is None else broken_distance
-    penalty = weights.termination * weights.procrustes * scale * steps_left
-    return {
-        "procrustes": np.broadcast_to(-weights.procrustes * procrustes[:, None], shape).copy(),
-        "distance": -weights.distance * np.abs(distance_error),
-        "bearing": -weights.bearing * np.abs(bearing_error),
-        "effort": -weights.effort * np.sum(actions**2, axis=-1),
-        "termination": np.broadcast_to(-penalty[:, None], shape).astype(float),
-    }
+    penalty = weights.termination * weights.procrustes * scale * np.asarray(steps_left, float)
+    terms, rewards = _compute(
+        weights.procrustes, weights.distance, weights.bearing, weights.effort,
+        np.asarray(procrustes, float), np.asarray(distance_error, float),
+        np.asarray(bearing_error, float), np.asarray(actions, float), penalty, team,
+    )  # fmt: skip
+    return RewardTerms(terms), rewards
 
 
-def total(terms: dict[str, np.ndarray], team: bool) -> np.ndarray:
-    """(B, F) rewards: the sum of the terms, or its mean over the followers (team mode)."""
-    reward = sum(terms[name] for name in REWARD_TERMS)
-    if team:
-        reward = np.broadcast_to(reward.mean(axis=1, keepdims=True), reward.shape).copy()
-    return reward
+class RewardTerms(Mapping):
+    """Read-only mapping term name → (B, F) array over ONE (B, F, 5) array (``array``, the
+    terms in REWARD_TERMS order), so that building it costs nothing per step."""
+
+    def __init__(self, array: np.ndarray) -> None:
+        self.array = array
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.array[..., REWARD_TERMS.index(name)]
+        except ValueError:
+            raise KeyError(name) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(REWARD_TERMS)
+
+    def __len__(self) -> int:
+        return len(REWARD_TERMS)
+
+
+@njit(cache=True)
+def _compute(w_p, w_l, w_psi, w_u, procrustes, distance_error, bearing_error, actions, penalty,
+             team):  # fmt: skip
+    """(B, F, 5) the terms in REWARD_TERMS order and (B, F) the rewards."""
+    batch, followers = distance_error.shape
+    terms = np.empty((batch, followers, 5))
+    rewards = np.empty((batch, followers))
+    for b in range(batch):
+        for f in range(followers):
+            t = terms[b, f]
+            t[0] = -w_p * procrustes[b]
+            t[1] = -w_l * abs(distance_error[b, f])
+            t[2] = -w_psi * abs(bearing_error[b, f])
+            t[3] = -w_u * (actions[b, f, 0] ** 2 + actions[b, f, 1] ** 2)
+            t[4] = -penalty[b]
+            rewards[b, f] = t[0] + t[1] + t[2] + t[3] + t[4]
+        if team:
+            mean = rewards[b].mean()
+            rewards[b, :] = mean
+    return terms, rewards

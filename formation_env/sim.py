@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from formation_env import geometry
+from formation_env import geometry, outcome
 from formation_env.dynamics import kernel
 from formation_env.dynamics.quantities import (
     Kinematics,
@@ -82,7 +82,11 @@ class BatchSim:
             if self.batch_size >= kernel.PARALLEL_MIN_BATCH
             else kernel.control_step_serial
         )
-        self._parents = np.asarray((-1, *scenario.parents))
+        self._parents = np.asarray((-1, *scenario.parents), dtype=np.int64)
+        self._desired_distance = np.asarray(scenario.desired_distance, dtype=float)
+        self._desired_bearing = np.asarray(scenario.desired_bearing, dtype=float)
+        for fixed in (self._parents, self._desired_distance, self._desired_bearing):
+            fixed.setflags(write=False)  # shared by every FormationView
         self.rng = np.random.default_rng(seed)
         self.reset()
 
@@ -301,8 +305,13 @@ class BatchSim:
         )
 
     def shape_distortion(self) -> np.ndarray:
-        """(B,) size-and-shape Procrustes distance d_P between actual and desired formation, m."""
-        return geometry.procrustes_distance(self.look_ahead_points(), self.desired_points())
+        """(B,) size-and-shape Procrustes distance d_P between actual and desired formation, m
+        (compiled: :func:`formation_env.outcome.procrustes`)."""
+        heading = np.ascontiguousarray(self.state[..., 2])
+        return outcome.procrustes(
+            self.look_ahead_points(), heading, self._parents, self._desired_distance,
+            self._desired_bearing,
+        )  # fmt: skip
 
     @property
     def look_ahead_offset(self) -> float:

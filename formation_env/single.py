@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from formation_env.episode import EnvConfig, FormationEpisodes, split_overrides
+from formation_env.episode import EnvConfig, FormationEpisodes, follower_infos, split_overrides
 from formation_env.face_render import FaceRendering
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
@@ -96,15 +96,7 @@ class FollowerEnv(gym.Env):
         if action.shape != (2,):
             raise ValueError(f"action has shape {action.shape}; expected (2,)")
         result = self.episodes.step(action[None, None, :])
-        batched = result.info
-        info = {
-            "procrustes": float(batched["procrustes"][0]),
-            "distance_error": float(batched["distance_error"][0, 0]),
-            "bearing_error": float(batched["bearing_error"][0, 0]),
-            "reward_terms": {k: float(v[0, 0]) for k, v in batched["reward_terms"].items()},
-            "termination": batched["termination"][0],
-            "time": float(batched["time"][0]),
-        }
+        info = follower_infos(result.info)[0]
         terminated = bool(result.terminated[0])
         truncated = bool(result.truncated[0]) and not terminated
         if self.render_mode == "human":

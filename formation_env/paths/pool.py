@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from . import frame as compiled
 from .base import Path, PathQuery, Reference
 from .registry import make
 
@@ -23,7 +24,7 @@ class PathPool:
         if len(paths) == 0:
             raise ValueError("PathPool needs at least one path")
         self.paths = [make(p) for p in paths]
-        self._compiled = None  # built on the first frame() of a family (frame.py)
+        self._compiled = None  # built on the first frame() (frame.py)
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -88,13 +89,13 @@ class PathPool:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """What a path follower reads, (segment, lateral, heading, curvature) each (B,):
         the switch rule (:meth:`advance`), then the closest-point query on that segment.
-        A family of several polylines/splines runs one compiled call (``frame.py``); a
-        single path, or a family with other path kinds, runs the numpy queries."""
-        from . import frame as compiled
-
-        if len(self.paths) > 1 and index is not None and compiled.supports(self.paths):
-            if self._compiled is None:
-                self._compiled = compiled.CompiledFrame(self.paths)
+        Polylines and random splines run one compiled call for the whole batch (``frame.py``);
+        other path kinds run the numpy queries."""
+        if self._compiled is None and compiled.supports(self.paths):
+            self._compiled = compiled.CompiledFrame(self.paths)
+        if self._compiled is not None:
+            if index is None:
+                index = np.zeros(len(points), dtype=np.int64)
             return self._compiled.frame(points, segment, index)
         segment = self.advance(points, segment, index)
         q = self.query(points, segment, index)

@@ -1,0 +1,217 @@
+"""The compiled measurement of a batch: what :func:`formation_env.observe.formation_view` reads
+(two buffers, the fields of a FormationView are views into them) and the follower observation
+vector, one numba call each.
+
+The definitions are those of :mod:`formation_env.dynamics.quantities` (planar motion, the
+look-ahead point's velocity and acceleration) and :mod:`formation_env.geometry` (l, ψ, γ),
+written per robot in scalar code, so that a control step at batch 1 costs microseconds instead
+of the ~250 small numpy calls of the array version (tests/test_measure.py compares the two).
+
+Accelerations are the true ones under the held inputs: the plant's right-hand side with each
+robot's OWN (possibly randomised) parameters, the same function the integrator steps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from formation_env.dynamics.rigid import rigid_rhs_compiled
+from formation_env.dynamics.slip import slip_rhs_compiled
+from formation_env.params import (
+    COM_OFFSET,
+    CURVATURE,
+    HALF_AXLE,
+    INERTIA,
+    MASS,
+    SHAPE,
+    STIFFNESS,
+    VELOCITY_EPSILON,
+    WHEEL_INERTIA,
+    WHEEL_RADIUS,
+)
+from formation_env.params import LOOK_AHEAD as LOOK_AHEAD_PARAMETER
+
+KINEMATIC, RIGID, SLIP = 0, 1, 2  # the kernel's plant codes
+
+# Channels of the motion buffer (B, R, MOTION_CHANNELS) that :func:`measure` fills.
+POSITION, HEADING, VELOCITY, TURN_RATE, FORWARD_SPEED, TURN_ACCELERATION = 0, 2, 3, 5, 6, 7
+WHEEL_SPEEDS, LOOK_AHEAD, LOOK_AHEAD_VELOCITY, LOOK_AHEAD_ACCELERATION = 8, 10, 12, 14
+APPLIED_TORQUE, LAST_ACTION, MU = 16, 18, 20
+MOTION_CHANNELS = 21
+# Channels of the error buffer (B, F, 3): l, ψ, γ of every follower.
+DISTANCE, BEARING, RELATIVE_HEADING = 0, 1, 2
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True, inline="always")
+def wrap(angle):
+    """geometry.wrap_angle for one float: (−π, π], values in range unchanged (bit-exact)."""
+    if -_PI < angle <= _PI:
+        return angle
+    wrapped = _PI - (_PI - angle) % _TWO_PI
+    return wrapped + _TWO_PI if wrapped <= -_PI else wrapped
+
+
+@njit(cache=True)
+def measure(plant, state, last_action, applied_torque, mu, params, parents, motion, errors):
+    """Fill ``motion`` (B, R, MOTION_CHANNELS) with the motion of every robot and ``errors``
+    (B, R − 1, 3) with (l, ψ, γ) of every follower. ``state`` (B, R, ≥n), the held
+    ``applied_torque`` and ``last_action`` (B, R, 2), ``mu`` (B, R), ``params`` (B, R, P),
+    ``parents`` (R,)."""
+    batch, robots = state.shape[0], state.shape[1]
+    for b in range(batch):
+        for r in range(robots):
+            s, p, m = state[b, r], params[b, r], motion[b, r]
+            phi = s[2]
+            c, sn = math.cos(phi), math.sin(phi)
+            radius, half_axle, offset = p[WHEEL_RADIUS], p[HALF_AXLE], p[COM_OFFSET]
+            w1 = w2 = 0.0
+            if plant == KINEMATIC:
+                v0, w = last_action[b, r, 0], last_action[b, r, 1]
+                vx, vy = v0 * c, v0 * sn
+                ax, ay, w_dot = -v0 * w * sn, v0 * w * c, 0.0
+            elif plant == RIGID:
+                w1, w2 = s[3], s[4]
+                v0 = radius * (w1 + w2) / 2.0
+                w = radius * (w1 - w2) / (2.0 * half_axle)
+                vx, vy = v0 * c - offset * w * sn, v0 * sn + offset * w * c
+                d = rigid_rhs_compiled(
+                    phi, w1, w2, applied_torque[b, r, 0], applied_torque[b, r, 1],
+                    p[MASS], p[INERTIA], p[WHEEL_INERTIA], radius, half_axle, offset,
+                )  # fmt: skip
+                v0_dot = radius * (d[3] + d[4]) / 2.0
+                w_dot = radius * (d[3] - d[4]) / (2.0 * half_axle)
+                # Pc = P0 + d u: p̈c = v̇0 u + v0 φ̇ n + d φ̈ n − d φ̇² u
+                along = v0_dot - offset * w * w
+                across = v0 * w + offset * w_dot
+                ax, ay = along * c - across * sn, along * sn + across * c
+            else:
+                vx, vy, w, w1, w2 = s[3], s[4], s[5], s[6], s[7]
+                v0 = vx * c + vy * sn
+                d = slip_rhs_compiled(
+                    phi, vx, vy, w, w1, w2, applied_torque[b, r, 0], applied_torque[b, r, 1],
+                    p[MASS], p[INERTIA], p[WHEEL_INERTIA], radius, half_axle, offset,
+                    p[STIFFNESS], p[SHAPE], p[CURVATURE], p[VELOCITY_EPSILON], mu[b, r],
+                )  # fmt: skip
+                ax, ay, w_dot = d[3], d[4], d[5]
+            look = p[LOOK_AHEAD_PARAMETER]
+            m[POSITION], m[POSITION + 1] = s[0], s[1]
+            m[HEADING] = phi
+            m[VELOCITY], m[VELOCITY + 1] = vx, vy
+            m[TURN_RATE], m[FORWARD_SPEED], m[TURN_ACCELERATION] = w, v0, w_dot
+            m[WHEEL_SPEEDS], m[WHEEL_SPEEDS + 1] = w1, w2
+            m[LOOK_AHEAD], m[LOOK_AHEAD + 1] = s[0] + look * c, s[1] + look * sn
+            m[LOOK_AHEAD_VELOCITY] = vx - look * w * sn
+            m[LOOK_AHEAD_VELOCITY + 1] = vy + look * w * c
+            m[LOOK_AHEAD_ACCELERATION] = ax - look * w_dot * sn - look * w * w * c
+            m[LOOK_AHEAD_ACCELERATION + 1] = ay + look * w_dot * c - look * w * w * sn
+            m[APPLIED_TORQUE] = applied_torque[b, r, 0]
+            m[APPLIED_TORQUE + 1] = applied_torque[b, r, 1]
+            m[LAST_ACTION], m[LAST_ACTION + 1] = last_action[b, r, 0], last_action[b, r, 1]
+            m[MU] = mu[b, r]
+        for j in range(1, robots):
+            k, m, e = parents[j], motion[b], errors[b, j - 1]
+            dx = m[j, LOOK_AHEAD] - m[k, LOOK_AHEAD]
+            dy = m[j, LOOK_AHEAD + 1] - m[k, LOOK_AHEAD + 1]
+            e[DISTANCE] = math.hypot(dx, dy)
+            e[BEARING] = wrap(math.atan2(dy, dx) - m[k, HEADING])
+            e[RELATIVE_HEADING] = wrap(m[k, HEADING] + e[BEARING] - m[j, HEADING])
+
+
+@njit(cache=True)
+def observations(
+    motion, errors, parents, desired_distance, desired_bearing,
+    plant, com_offset, wheel_radius, half_axle, velocity_epsilon, slip_signals, mu_estimate,
+):  # fmt: skip
+    """(B, F, n) follower observations from the buffers of :func:`measure`, entries in the
+    order of observe.observation_fields."""
+    batch, followers = errors.shape[0], errors.shape[1]
+    out = np.empty((batch, followers, _size(slip_signals, mu_estimate)))
+    for b in range(batch):
+        for f in range(followers):
+            _fill(out[b, f], motion[b], errors[b, f], f, parents, desired_distance,
+                  desired_bearing, plant, com_offset, wheel_radius, half_axle, velocity_epsilon,
+                  slip_signals, mu_estimate)  # fmt: skip
+    return out
+
+
+@njit(cache=True)
+def learner_observations(
+    motion, errors, parents, desired_distance, desired_bearing,
+    plant, com_offset, wheel_radius, half_axle, velocity_epsilon, slip_signals, mu_estimate,
+    learners, limit,
+):  # fmt: skip
+    """The env's observations in one call: :func:`observations` of the followers ``learners``
+    as float32, NaN → 0 and clipped to ±``limit`` (episode.finite_observations)."""
+    batch = errors.shape[0]
+    size = _size(slip_signals, mu_estimate)
+    out = np.empty((batch, learners.size, size), dtype=np.float32)
+    o = np.empty(size)
+    for b in range(batch):
+        for i in range(learners.size):
+            _fill(o, motion[b], errors[b, learners[i]], learners[i], parents, desired_distance,
+                  desired_bearing, plant, com_offset, wheel_radius, half_axle, velocity_epsilon,
+                  slip_signals, mu_estimate)  # fmt: skip
+            for k in range(size):
+                v = o[k]
+                out[b, i, k] = 0.0 if v != v else min(max(v, -limit), limit)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _size(slip_signals, mu_estimate):
+    return 19 + (3 if slip_signals else 0) + (1 if mu_estimate else 0)
+
+
+@njit(cache=True, inline="always")
+def _fill(
+    o, motion, e, f, parents, desired_distance, desired_bearing,
+    plant, com_offset, wheel_radius, half_axle, velocity_epsilon, slip_signals, mu_estimate,
+):  # fmt: skip
+    """Observation ``o`` of follower ``f`` (robot f + 1) of one formation (``motion`` (R, C),
+    its errors ``e`` (3,))."""
+    me, lead = motion[f + 1], motion[parents[f + 1]]
+    rx = me[LOOK_AHEAD] - lead[LOOK_AHEAD]
+    ry = me[LOOK_AHEAD + 1] - lead[LOOK_AHEAD + 1]
+    qx = me[LOOK_AHEAD_VELOCITY] - lead[LOOK_AHEAD_VELOCITY]
+    qy = me[LOOK_AHEAD_VELOCITY + 1] - lead[LOOK_AHEAD_VELOCITY + 1]
+    l = max(e[DISTANCE], 1e-9)
+    c, s = math.cos(me[HEADING]), math.sin(me[HEADING])
+    vx, vy, w = me[VELOCITY], me[VELOCITY + 1], me[TURN_RATE]
+    lateral = -s * vx + c * vy
+    if plant != KINEMATIC:
+        lateral -= com_offset * w
+    ax, ay = lead[LOOK_AHEAD_ACCELERATION], lead[LOOK_AHEAD_ACCELERATION + 1]
+    o[0] = e[DISTANCE] - desired_distance[f]
+    o[1] = wrap(e[BEARING] - desired_bearing[f])
+    o[2] = (rx * qx + ry * qy) / l
+    o[3] = (rx * qy - ry * qx) / (l * l) - lead[TURN_RATE]
+    o[4] = math.sin(e[RELATIVE_HEADING])
+    o[5] = math.cos(e[RELATIVE_HEADING])
+    o[6] = me[FORWARD_SPEED]
+    o[7] = w
+    o[8] = lateral
+    o[9], o[10] = me[WHEEL_SPEEDS], me[WHEEL_SPEEDS + 1]
+    o[11], o[12] = lead[FORWARD_SPEED], lead[TURN_RATE]
+    o[13], o[14] = c * ax + s * ay, -s * ax + c * ay
+    o[15] = lead[TURN_ACCELERATION]
+    o[16] = e[DISTANCE]
+    o[17], o[18] = math.sin(e[BEARING]), math.cos(e[BEARING])
+    n = 19
+    if slip_signals:
+        if plant == SLIP:
+            v0 = c * vx + s * vy
+            for i, side in enumerate((1.0, -1.0)):
+                ground = v0 + side * half_axle * w
+                rolling = wheel_radius * me[WHEEL_SPEEDS + i]
+                o[n + i] = (rolling - ground) / max(abs(ground), velocity_epsilon)
+            o[n + 2] = math.atan2(lateral, max(abs(v0), velocity_epsilon))
+        else:
+            o[n] = o[n + 1] = o[n + 2] = 0.0
+        n += 3
+    if mu_estimate:
+        o[n] = me[MU]

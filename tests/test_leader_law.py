@@ -1,0 +1,67 @@
+"""The compiled leader_io law (baselines/leader.py) against the same law written with numpy
+arrays, 2x2 solves and the paths' numpy queries (the reference implementation)."""
+
+import numpy as np
+import pytest
+
+import baselines
+from baselines import models
+from baselines.relative import dot
+from formation_env import BatchSim, get_scenario
+from formation_env.observe import formation_view
+
+
+def _numpy_leader_io(policy, view, segment):
+    path = policy.path.paths[0]
+    segment = path.advance(view.look_ahead[:, 0], segment)
+    q = path.query(view.look_ahead[:, 0], segment)
+    velocity = view.look_ahead_velocity[:, 0]
+    tangent, normal = models.unit(q.heading), models.normal(q.heading)
+    along, h1_dot = dot(tangent, velocity), dot(normal, velocity)
+    shrink = 1.0 - q.curvature * q.lateral
+    heading = view.heading[:, 0]
+    v0, w = view.forward_speed[:, 0], view.turn_rate[:, 0]
+    robot = view.robot
+    offset = robot.look_ahead + robot.com_offset
+    u, n = models.unit(heading), models.normal(heading)
+    centripetal = (v0 * w)[:, None] * n - (offset * w**2)[:, None] * u
+    wanted_h1 = -policy.damping * h1_dot - policy.stiffness * q.lateral
+    wanted_h2 = -policy.speed_gain * (v0 - view.leader_speed)
+    rhs1 = wanted_h1 - dot(normal, centripetal) + q.curvature * along**2 / shrink
+    rows = np.zeros((view.batch_size, 2, 2))
+    rows[:, 0, 0] = dot(normal, u)
+    rows[:, 0, 1] = offset * np.maximum(dot(normal, n), policy.min_alignment)
+    rows[:, 1, 0] = 1.0
+    body = np.linalg.solve(rows, np.stack([rhs1, wanted_h2], axis=-1)[..., None])[..., 0]
+    model = models.rigid_body_acceleration(v0, w, robot)
+    torque = np.linalg.solve(model.gain, (body - model.drift)[..., None])[..., 0]
+    return np.clip(torque, -robot.torque_max, robot.torque_max), segment
+
+
+SPLINE = {"path": get_scenario("random").randomization.paths[3], "randomization": None}
+
+
+@pytest.mark.parametrize(
+    "name, changes", [("paper_b_mu07", {}), ("paper_b_no_slip", {}), ("paper_b_mu03", SPLINE)]
+)
+def test_leader_io_equals_the_numpy_law(name, changes):
+    scenario = get_scenario(name).replace(**changes)
+    sim = BatchSim(scenario, batch_size=16, seed=1)
+    rng = np.random.default_rng(1)
+    sim.state[..., :2] += rng.normal(0, 1.0, (16, sim.num_robots, 2))  # off the path
+    sim.state[..., 2] += rng.normal(0, 1.5, (16, sim.num_robots))
+    leader = baselines.make("leader_io", scenario=scenario)
+    view = formation_view(sim)
+    leader.reset(view)
+    saturated = []
+    for _ in range(150):
+        view = formation_view(sim)
+        expected, segment = _numpy_leader_io(leader, view, leader.segment.copy())
+        torque = leader.act(view)[:, 0]
+        np.testing.assert_array_equal(leader.segment, segment)
+        np.testing.assert_allclose(torque, expected, rtol=1e-10, atol=1e-10)
+        saturated.append(np.abs(torque) >= scenario.robot.torque_max)
+        full = np.zeros((16, sim.num_robots, 2))
+        full[:, 0] = torque
+        sim.step(full)
+    assert 0.01 < np.mean(saturated) < 0.9  # both regimes were exercised
