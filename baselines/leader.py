@@ -57,12 +57,12 @@ class _PathFollower(Policy):
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         super().reset(view, mask)
-        start = self.path.query(view.look_ahead[:, 0], index=view.path_index).segment
+        points, paths = view.look_ahead[:, 0], view.path_index
         if self.segment is None or mask is None:
-            self.segment = start
-        else:
+            self.segment = self.path.query(points, index=paths).segment
+        else:  # query only the formations being reset (one numpy query per path in use)
             index = masked_index(view.batch_size, mask)
-            self.segment[index] = start[index]
+            self.segment[index] = self.path.query(points[index], index=paths[index]).segment
 
     def _path_frame(self, view: FormationView):
         """(h1, ḣ1, t̂, n̂, κ, a, ṡ, 1 − κ h1) at the leader's look-ahead point."""

@@ -65,3 +65,18 @@ def test_leader_io_equals_the_numpy_law(name, changes):
         full[:, 0] = torque
         sim.step(full)
     assert 0.01 < np.mean(saturated) < 0.9  # both regimes were exercised
+
+
+def test_partial_reset_requeries_only_the_reset_formations():
+    scenario = get_scenario("random")
+    sim = BatchSim(scenario, batch_size=12, seed=4)
+    leader = baselines.make("leader_io", scenario=scenario)
+    leader.reset(formation_view(sim))
+    leader.segment[:] = 7  # stands for "advanced along the path"
+    mask = np.arange(12) % 3 == 0
+    sim.reset(mask=mask)
+    view = formation_view(sim)
+    leader.reset(view, mask)
+    fresh = leader.path.query(view.look_ahead[:, 0], index=view.path_index).segment
+    np.testing.assert_array_equal(leader.segment[mask], fresh[mask])
+    assert (leader.segment[~mask] == 7).all()
