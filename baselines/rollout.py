@@ -66,12 +66,13 @@ def rollout(
 
     def record() -> None:
         rows["time"].append(view.time[0])
-        rows["position"].append(view.position)
-        rows["heading"].append(view.heading)
-        rows["look_ahead"].append(view.look_ahead)
+        # copies: the view's fields are views into its whole measurement buffers
+        rows["position"].append(np.array(view.position))
+        rows["heading"].append(np.array(view.heading))
+        rows["look_ahead"].append(np.array(view.look_ahead))
         rows["desired"].append(sim.desired_points())
-        rows["distance"].append(view.distance)
-        rows["bearing"].append(view.bearing)
+        rows["distance"].append(np.array(view.distance))
+        rows["bearing"].append(np.array(view.bearing))
         rows["procrustes"].append(sim.shape_distortion())
         rows["actions"].append(actions.copy())
 

@@ -17,6 +17,7 @@ from numba import njit
 
 from formation_env import outcome
 from formation_env import reward as reward_module
+from formation_env.measure import finite
 from formation_env.observe import (
     FormationView,
     follower_observations,
@@ -120,18 +121,17 @@ def finite_observations(observations: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _clipped(actions):
-    """A copy of the (finite) actions clipped to [−1, 1]."""
-    return np.minimum(np.maximum(actions, -1.0), 1.0)
-
-
-@njit(cache=True)
 def _finite32(values, limit):
     out = np.empty(values.size, dtype=np.float32)
     for i in range(values.size):
-        v = values[i]
-        out[i] = 0.0 if v != v else min(max(v, -limit), limit)
+        out[i] = finite(values[i], limit)
     return out
+
+
+@njit(cache=True)
+def _clipped(actions):
+    """A copy of the (finite) actions clipped to [−1, 1]."""
+    return np.minimum(np.maximum(actions, -1.0), 1.0)
 
 
 class StepResult(NamedTuple):
@@ -157,11 +157,11 @@ def follower_infos(info: dict[str, Any], formation: int = 0) -> list[dict[str, A
             "procrustes": procrustes,
             "distance_error": e_l,
             "bearing_error": e_psi,
-            "reward_terms": dict(zip(names, row)),  # noqa: B905 (both have 5 entries)
+            "reward_terms": dict(zip(names, row)),  # noqa: B905 (5 and 5; strict costs)
             "termination": reason,
             "time": time,
         }
-        for e_l, e_psi, row in zip(distance, bearing, terms)  # noqa: B905
+        for e_l, e_psi, row in zip(distance, bearing, terms)  # noqa: B905 (F each)
     ]
 
 
@@ -228,8 +228,10 @@ class FormationEpisodes:
             self.config.slip_signals, self.config.mu_estimate, self.residual is not None
         )
         self.observation_size = len(self.fields)
-        self._history = np.zeros(
-            (self.config.observation_delay + 1, batch_size, self.num_followers, len(self.fields)),
+        self._base_size = len(_fields(self.config.slip_signals, self.config.mu_estimate))
+        delay = self.config.observation_delay
+        self._history = np.zeros(  # the observation delay line (none without a delay)
+            (delay + 1, batch_size, self.num_followers, len(self.fields)) if delay else (0,),
             dtype=np.float32,
         )
         self._noise = np.random.default_rng()
@@ -238,16 +240,11 @@ class FormationEpisodes:
         self.view: FormationView = formation_view(self.sim)
         every = self.learners.size == followers and (self.learners == np.arange(followers)).all()
         self._learner_slots = slice(1, None) if every else 1 + self.learners
+        # Constants of the compiled post-step call, fixed with the scenario and the config at
+        # construction (replace the FormationEpisodes to change them; do not mutate .config).
         self._max_steps = scenario.max_steps
-        robot = scenario.robot
-        self._observation_model = np.array(
-            [
-                robot.com_offset,
-                robot.wheel_radius,
-                robot.half_axle,
-                scenario.traction.velocity_epsilon,
-            ]
-        )
+        model = (robot.com_offset, robot.wheel_radius, robot.half_axle)
+        self._observation_model = np.array([*model, scenario.traction.velocity_epsilon])
         broken = scenario.formation_broken_distance
         self._limits = (  # of the episode-end rules, as outcome.step_outcome takes them
             -1.0 if scenario.collision_radius is None else scenario.collision_radius,
@@ -271,7 +268,9 @@ class FormationEpisodes:
 
     def _push(self, obs: np.ndarray, reset_index: np.ndarray | None = None) -> np.ndarray:
         """Delay line: returns the observation ``observation_delay`` steps old; formations just
-        reset see their reset observation until the line has filled."""
+        reset see their reset observation until the line has filled. Without a delay it
+        returns ``obs`` itself: after a partial reset the other formations' rows are then
+        freshly measured (the faces read only the reset rows)."""
         if self.config.observation_delay == 0:
             return obs
         if reset_index is not None:
@@ -352,16 +351,16 @@ class FormationEpisodes:
         sim, config, (radius, broken, penalty_distance) = self.sim, self.config, self._limits
         motion, errors = measurement_buffers(sim)
         fast = self.residual is None and config.observation_noise == 0
-        observations, procrustes, distance_error, bearing_error, code, terms, rewards = (
-            outcome.observe_and_score(
-                sim._plant_code, sim._full_state, sim.last_action, sim.applied_torque, sim.mu,
-                sim.params, sim._parents, motion, errors, sim._desired_distance,
-                sim._desired_bearing, self._observation_model, config.slip_signals,
-                config.mu_estimate, fast, self.learners, OBSERVATION_LIMIT, radius, broken,
-                sim.diverged, sim.steps, self._max_steps, actions, self._weights,
-                penalty_distance, config.team_reward,
-            )
+        out = outcome.outputs(self.batch_size, self.num_followers, self._base_size if fast else 0)
+        outcome.observe_and_score(
+            sim._plant_code, sim._full_state, sim.last_action, sim.applied_torque, sim.mu,
+            sim.params, sim._parents, motion, errors, sim._desired_distance,
+            sim._desired_bearing, self._observation_model, config.slip_signals,
+            config.mu_estimate, fast, self.learners, OBSERVATION_LIMIT, radius, broken,
+            sim.diverged, sim.steps, self._max_steps, actions, self._weights, penalty_distance,
+            config.team_reward, *out,
         )  # fmt: skip
+        observations, procrustes, distance_error, bearing_error, code, terms, rewards = out
         self.view = measured_view(sim, motion, errors)
         observations = self._push(observations if fast else self._measure())
         codes = code.tolist()
@@ -374,7 +373,7 @@ class FormationEpisodes:
             "bearing_error": bearing_error,
             "reward_terms": reward_module.RewardTerms(terms),
             "termination": termination,
-            "time": sim.time.copy(),
+            "time": sim.time,
         }
         truncated = sim.steps >= self._max_steps
         return StepResult(observations, rewards, code > 0, truncated, info)

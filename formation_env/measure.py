@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
+from formation_env.dynamics.kernel import KINEMATIC, RIGID, SLIP  # the plant codes
 from formation_env.dynamics.rigid import rigid_rhs_compiled
 from formation_env.dynamics.slip import slip_rhs_compiled
 from formation_env.params import (
@@ -33,8 +34,6 @@ from formation_env.params import (
     WHEEL_RADIUS,
 )
 from formation_env.params import LOOK_AHEAD as LOOK_AHEAD_PARAMETER
-
-KINEMATIC, RIGID, SLIP = 0, 1, 2  # the kernel's plant codes
 
 # Channels of the motion buffer (B, R, MOTION_CHANNELS) that :func:`measure` fills.
 POSITION, HEADING, VELOCITY, TURN_RATE, FORWARD_SPEED, TURN_ACCELERATION = 0, 2, 3, 5, 6, 7
@@ -143,13 +142,13 @@ def observations(
 def learner_observations(
     motion, errors, parents, desired_distance, desired_bearing,
     plant, com_offset, wheel_radius, half_axle, velocity_epsilon, slip_signals, mu_estimate,
-    learners, limit,
+    learners, limit, out,
 ):  # fmt: skip
-    """The env's observations in one call: :func:`observations` of the followers ``learners``
-    as float32, NaN → 0 and clipped to ±``limit`` (episode.finite_observations)."""
+    """The env's observations in one call, into ``out`` (B, F_learn, n) float32:
+    :func:`observations` of the followers ``learners``, NaN → 0 and clipped to ±``limit``
+    (episode.finite_observations)."""
     batch = errors.shape[0]
     size = _size(slip_signals, mu_estimate)
-    out = np.empty((batch, learners.size, size), dtype=np.float32)
     o = np.empty(size)
     for b in range(batch):
         for i in range(learners.size):
@@ -157,9 +156,13 @@ def learner_observations(
                   desired_bearing, plant, com_offset, wheel_radius, half_axle, velocity_epsilon,
                   slip_signals, mu_estimate)  # fmt: skip
             for k in range(size):
-                v = o[k]
-                out[b, i, k] = 0.0 if v != v else min(max(v, -limit), limit)
-    return out
+                out[b, i, k] = finite(o[k], limit)
+
+
+@njit(cache=True, inline="always")
+def finite(value, limit):
+    """NaN → 0, then clipped to ±limit (the env's observations are always finite)."""
+    return 0.0 if value != value else min(max(value, -limit), limit)
 
 
 @njit(cache=True, inline="always")

@@ -19,10 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation_env import measure
+from formation_env.dynamics.kernel import PLANTS
 from formation_env.params import RobotParams, TractionParams
 from formation_env.sim import BatchSim
-
-PLANT_CODES = {"kinematic": measure.KINEMATIC, "rigid": measure.RIGID, "slip": measure.SLIP}
 
 
 def _channels(buffer: str, first: int, count: int = 1, doc: str = "") -> property:
@@ -40,9 +39,10 @@ def _channels(buffer: str, first: int, count: int = 1, doc: str = "") -> propert
 class FormationView:
     """Batched over B formations of R robots (robot 0 the leader, F = R − 1 followers).
 
-    The measured fields are views into two buffers filled by one compiled call
+    The measured fields are read-only views into two buffers filled by one compiled call
     (:func:`formation_env.measure.measure`): ``motion`` (B, R, channels) and ``errors``
-    (B, F, 3). A view is a snapshot: the next step fills new buffers."""
+    (B, F, 3). A view is a snapshot: the next step fills new buffers (copy a field to keep it
+    without keeping the whole buffer alive)."""
 
     time: np.ndarray  # (B,) s
     control_dt: float  # s
@@ -111,10 +111,13 @@ def measurement_buffers(sim: BatchSim) -> tuple[np.ndarray, np.ndarray]:
 
 
 def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> FormationView:
-    """The view of ``sim`` over buffers that :func:`measure.measure` has just filled."""
+    """The view of ``sim`` over buffers that :func:`measure.measure` has just filled (made
+    read-only here: the view is a snapshot)."""
+    motion.setflags(write=False)
+    errors.setflags(write=False)
     s = sim.scenario
     return FormationView(
-        time=sim.time.copy(),
+        time=sim.time,  # BatchSim replaces these three, never changes them in place
         control_dt=s.sim.control_dt,
         plant=sim.plant,
         motion=motion,
@@ -122,8 +125,8 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
         parents=sim._parents,
         desired_distance=sim._desired_distance,
         desired_bearing=sim._desired_bearing,
-        leader_speed=sim.leader_speed.copy(),
-        path_index=sim.path_index.copy(),
+        leader_speed=sim.leader_speed,
+        path_index=sim.path_index,
         robot=s.robot,
         traction=s.traction,
         offset=sim.look_ahead_offset,
@@ -186,6 +189,6 @@ def follower_observations(
     robot = view.robot
     return measure.observations(
         view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
-        PLANT_CODES[view.plant], robot.com_offset, robot.wheel_radius, robot.half_axle,
+        PLANTS[view.plant], robot.com_offset, robot.wheel_radius, robot.half_axle,
         view.traction.velocity_epsilon, slip_signals, mu_estimate,
     )  # fmt: skip

@@ -1,5 +1,7 @@
 """What a control step's outcome needs, compiled: the formation's Procrustes distance d_P, the
-followers' (e_l, e_ψ) and robot-disc collisions, one numba call for the whole batch.
+followers' (e_l, e_ψ), robot-disc collisions, the termination code and the reward terms
+(:func:`step_outcome`), and the env's one call after the physics that also measures the view
+and builds the observations (:func:`observe_and_score`).
 
 Same definitions as the numpy functions of :mod:`formation_env.geometry` (desired_formation with
 the actual headings, procrustes_distance: SPEC §3.1), written per formation in scalar code
@@ -23,7 +25,7 @@ from formation_env.measure import (
     measure,
     wrap,
 )
-from formation_env.reward import _compute as reward_kernel
+from formation_env.reward import terms_kernel
 
 
 @njit(cache=True)
@@ -76,23 +78,22 @@ NO_TERMINATION, DIVERGED, COLLISION, FORMATION_BROKEN = 0, 1, 2, 3
 def step_outcome(
     motion, errors, parents, desired_distance, desired_bearing, learners, collision_radius,
     broken_distance, diverged, steps, max_steps, actions, weights, penalty_distance, team,
+    distortion, distance_error, bearing_error, code, terms, rewards,
 ):  # fmt: skip
     """One control step's outcome from the buffers of :func:`formation_env.measure.measure`,
-    for the followers ``learners`` (indices into the followers):
-    (d_P (B,), e_l, e_ψ (B, F_learn), termination code (B,), reward terms (B, F_learn, 5),
-    rewards (B, F_learn)). ``collision_radius`` < 0 switches collisions off (robot discs of
-    that radius around the reference points overlap: gap < 2 radius); the formation is broken
-    when d_P > ``broken_distance`` (inf: never). ``weights`` = (w_p, w_l, w_ψ, w_u,
-    termination scale); a terminating formation's penalty is termination · w_p ·
-    ``penalty_distance`` · (steps left), see reward.RewardWeights."""
+    for the followers ``learners`` (indices into the followers), into the last six arrays
+    (see :func:`outputs`): d_P (B,), e_l, e_ψ (B, F_learn), termination code (B,), reward
+    terms (B, F_learn, 5), rewards (B, F_learn). ``collision_radius`` < 0 switches
+    collisions off (robot discs of that radius around the reference points overlap: gap <
+    2 radius); the formation is broken when d_P > ``broken_distance`` (inf: never).
+    ``weights`` = (w_p, w_l, w_ψ, w_u, termination scale); a terminating formation's penalty
+    is termination · w_p · ``penalty_distance`` · (steps left), see reward.RewardWeights."""
     batch, robots = motion.shape[0], motion.shape[1]
     point = motion[:, :, LOOK_AHEAD : LOOK_AHEAD + 2]
-    distortion = procrustes(
+    distortion[:] = procrustes(
         point, motion[:, :, HEADING], parents, desired_distance, desired_bearing
     )
-    distance_error = np.empty((batch, learners.size))
-    bearing_error = np.empty((batch, learners.size))
-    code = np.zeros(batch, dtype=np.int64)
+    code[:] = NO_TERMINATION
     penalty = np.zeros(batch)
     for b in range(batch):
         for i in range(learners.size):
@@ -115,11 +116,27 @@ def step_outcome(
         if code[b] != NO_TERMINATION:
             left = max(max_steps - steps[b], 0)
             penalty[b] = weights[4] * weights[0] * penalty_distance * left
-    terms, rewards = reward_kernel(
+    terms_kernel(
         weights[0], weights[1], weights[2], weights[3], distortion, distance_error,
-        bearing_error, actions, penalty, team,
+        bearing_error, actions, penalty, team, terms, rewards,
     )  # fmt: skip
-    return distortion, distance_error, bearing_error, code, terms, rewards
+
+
+def outputs(batch: int, learners: int, observation_size: int) -> tuple[np.ndarray, ...]:
+    """Fresh output arrays of :func:`observe_and_score`: observations (B, F_learn, n) float32
+    (n = 0: not built there), d_P (B,), e_l, e_ψ (B, F_learn), termination code (B,) int64,
+    reward terms (B, F_learn, 5), rewards (B, F_learn). (Filling arrays passed in costs less
+    than returning new ones from numba: ~0.2 against ~0.5 µs an array.)"""
+    size = observation_size
+    return (
+        np.empty((batch, learners if size else 0, size), dtype=np.float32),
+        np.empty(batch),
+        np.empty((batch, learners)),
+        np.empty((batch, learners)),
+        np.empty(batch, dtype=np.int64),
+        np.empty((batch, learners, 5)),
+        np.empty((batch, learners)),
+    )
 
 
 @njit(cache=True)
@@ -127,23 +144,22 @@ def observe_and_score(
     plant, state, last_action, applied_torque, mu, params, parents, motion, errors,
     desired_distance, desired_bearing, model, slip_signals, mu_estimate, observe, learners,
     limit, collision_radius, broken_distance, diverged, steps, max_steps, actions, weights,
-    penalty_distance, team,
+    penalty_distance, team, observations, distortion, distance_error, bearing_error, code,
+    terms, rewards,
 ):  # fmt: skip
     """After a control step, in ONE call: :func:`formation_env.measure.measure` into the
     buffers ``motion`` and ``errors``, the learners' float32 observations
-    (:func:`formation_env.measure.learner_observations`, ``model`` = (d, r, b, v_eps); empty
-    when ``observe`` is False) and :func:`step_outcome`. Returns (observations, d_P, e_l,
-    e_ψ, termination code, reward terms, rewards)."""
+    (:func:`formation_env.measure.learner_observations`, ``model`` = (d, r, b, v_eps); only
+    when ``observe``) and :func:`step_outcome`, into the arrays of :func:`outputs`."""
     measure(plant, state, last_action, applied_torque, mu, params, parents, motion, errors)
     if observe:
-        observations = learner_observations(
+        learner_observations(
             motion, errors, parents, desired_distance, desired_bearing, plant, model[0],
             model[1], model[2], model[3], slip_signals, mu_estimate, learners, limit,
+            observations,
         )  # fmt: skip
-    else:
-        observations = np.empty((0, 0, 0), dtype=np.float32)
-    distortion, distance_error, bearing_error, code, terms, rewards = step_outcome(
+    step_outcome(
         motion, errors, parents, desired_distance, desired_bearing, learners, collision_radius,
         broken_distance, diverged, steps, max_steps, actions, weights, penalty_distance, team,
+        distortion, distance_error, bearing_error, code, terms, rewards,
     )  # fmt: skip
-    return observations, distortion, distance_error, bearing_error, code, terms, rewards

@@ -172,9 +172,9 @@ class FormationParallelEnv(ParallelEnv):
             batch = None
         if batch is None or batch.shape != (1, len(self.possible_agents), 2):
             for agent in self.possible_agents:
-                shape = np.shape(actions[agent])
-                if shape != (2,):
-                    raise ValueError(f"action of {agent} has shape {shape}; expected (2,)")
+                action = np.asarray(actions[agent], dtype=float)  # raises on non-numbers
+                if action.shape != (2,):
+                    raise ValueError(f"action of {agent} has shape {action.shape}; expected (2,)")
         result = self.episodes.step(batch, self.possible_agents)
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         agents = self.agents

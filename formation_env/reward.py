@@ -63,10 +63,12 @@ def compute(
     )
     scale = BROKEN_DISTANCE_WHEN_OFF if broken_distance is None else broken_distance
     penalty = weights.termination * weights.procrustes * scale * np.asarray(steps_left, float)
-    terms, rewards = _compute(
+    distance_error = np.asarray(distance_error, float)
+    terms, rewards = np.empty((*distance_error.shape, 5)), np.empty(distance_error.shape)
+    terms_kernel(
         weights.procrustes, weights.distance, weights.bearing, weights.effort,
-        np.asarray(procrustes, float), np.asarray(distance_error, float),
-        np.asarray(bearing_error, float), np.asarray(actions, float), penalty, team,
+        np.asarray(procrustes, float), distance_error, np.asarray(bearing_error, float),
+        np.asarray(actions, float), penalty, team, terms, rewards,
     )  # fmt: skip
     return RewardTerms(terms), rewards
 
@@ -92,12 +94,11 @@ class RewardTerms(Mapping):
 
 
 @njit(cache=True)
-def _compute(w_p, w_l, w_psi, w_u, procrustes, distance_error, bearing_error, actions, penalty,
-             team):  # fmt: skip
-    """(B, F, 5) the terms in REWARD_TERMS order and (B, F) the rewards."""
+def terms_kernel(w_p, w_l, w_psi, w_u, procrustes, distance_error, bearing_error, actions, penalty,
+                 team, terms, rewards):  # fmt: skip
+    """Fills ``terms`` (B, F, 5), the terms in REWARD_TERMS order, and ``rewards`` (B, F)
+    (compiled; also called inside outcome.step_outcome)."""
     batch, followers = distance_error.shape
-    terms = np.empty((batch, followers, 5))
-    rewards = np.empty((batch, followers))
     for b in range(batch):
         for f in range(followers):
             t = terms[b, f]
@@ -110,4 +111,3 @@ def _compute(w_p, w_l, w_psi, w_u, procrustes, distance_error, bearing_error, ac
         if team:
             mean = rewards[b].mean()
             rewards[b, :] = mean
-    return terms, rewards

@@ -28,7 +28,9 @@ class BatchSim:
 
     Attributes (read-only by convention; the arrays are live views):
         state: (B, R, n) plant states (n = 3 kinematic, 5 rigid, 8 slip), SI units.
-        time: (B,) seconds since each formation's reset.
+        time: (B,) seconds since each formation's reset (``time``, ``leader_speed`` and
+            ``path_index`` are replaced by new arrays when they change, never modified in
+            place: views share them).
         steps: (B,) control steps since each formation's reset.
         diverged: (B,) True once a formation's state turned non-finite or absurd; its state is
             then frozen at the last healthy value until reset.
@@ -150,6 +152,9 @@ class BatchSim:
             index = np.flatnonzero(mask)
         if index.size == 0:
             return
+        # replaced, never modified in place: a FormationView shares them without a copy
+        self.time, self.leader_speed = self.time.copy(), self.leader_speed.copy()
+        self.path_index = self.path_index.copy()
         self._randomize(index)
         self._full_state[index] = 0.0
         states, speeds = self._initial_states(index)

@@ -61,3 +61,28 @@ def test_kernel_equals_python_rk4(plant, mode, batch, rng):
                 )
                 np.testing.assert_allclose(sim.state[b, r], expected, rtol=1e-11, atol=1e-11)
                 np.testing.assert_allclose(sim._integrals[b, r], integral, rtol=1e-11, atol=1e-13)
+
+
+PARALLEL_AFTER_SERIAL = """
+import numpy as np
+import numba.np.ufunc.parallel as parallel
+from formation_env import BatchSim, get_scenario
+scenario = get_scenario("paper_b_mu07")
+BatchSim(scenario, batch_size=1).step(np.zeros((1, 3, 2)))  # the serial kernel first
+assert not parallel._is_initialized
+BatchSim(scenario, batch_size=64).step(np.zeros((64, 3, 2)))
+print(parallel._is_initialized)
+"""
+
+
+def test_the_parallel_kernel_runs_in_parallel_after_the_serial_one():
+    """numba's disk cache keyed both variants of one function alike, so the parallel kernel
+    loaded the serial machine code once the serial one was cached (half speed on 2 cores).
+    numba starts its thread pool on the first parallel region: it must have started."""
+    import subprocess
+    import sys
+
+    run = subprocess.run(
+        [sys.executable, "-c", PARALLEL_AFTER_SERIAL], capture_output=True, text=True, check=True
+    )
+    assert run.stdout.strip() == "True"

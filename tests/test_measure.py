@@ -3,6 +3,8 @@ of the same quantities: the array functions of dynamics.quantities, the plants' 
 right-hand sides with each robot's own parameters, geometry.formation_l_psi_gamma, and the
 observation formulas written with numpy."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -137,6 +139,8 @@ def test_views_are_snapshots():
         np.testing.assert_array_equal(getattr(view, key), value)
     with pytest.raises(ValueError):
         view.parents[0] = 3  # shared, read-only
+    with pytest.raises(ValueError):
+        view.look_ahead[0, 0, 0] = 3.0  # the measured fields are read-only too
 
 
 @pytest.mark.parametrize("name, plant, action_type", CASES)
@@ -150,12 +154,15 @@ def test_the_envs_one_call_observations_equal_the_view_route(name, plant, action
     view = formation_view(sim)
     robot = sim.scenario.robot
     learners = np.arange(sim.scenario.num_followers)[::-1][:2].copy()
-    view.motion[0, learners[0] + 1, 0] = np.nan  # exercise NaN → 0 and the clipping
-    view.motion[1, learners[0] + 1, 8] = 1e9
-    fused = learner_observations(
+    motion = view.motion.copy()  # the view's buffers are read-only
+    motion[0, learners[0] + 1, 0] = np.nan  # exercise NaN → 0 and the clipping
+    motion[1, learners[0] + 1, 8] = 1e9
+    view = dataclasses.replace(view, motion=motion)
+    fused = np.empty((5, 2, len(observation_fields(True, True))), dtype=np.float32)
+    learner_observations(
         view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
         sim._plant_code, robot.com_offset, robot.wheel_radius, robot.half_axle,
-        sim.scenario.traction.velocity_epsilon, True, True, learners, OBSERVATION_LIMIT,
+        sim.scenario.traction.velocity_epsilon, True, True, learners, OBSERVATION_LIMIT, fused,
     )  # fmt: skip
     route = finite_observations(follower_observations(view, True, True)[:, learners])
     assert fused.dtype == np.float32 and np.abs(fused).max() == OBSERVATION_LIMIT

@@ -11,6 +11,7 @@ from formation_env.outcome import (
     COLLISION,
     DIVERGED,
     FORMATION_BROKEN,
+    outputs,
     procrustes,
     step_outcome,
 )
@@ -51,9 +52,10 @@ def _outcome(point, position, broken=np.inf, radius=0.4, diverged=None):
     motion[..., POSITION : POSITION + 2] = position
     motion[..., HEADING] = heading
     errors = np.stack([distance, bearing, np.zeros_like(bearing)], axis=-1)
-    result = step_outcome(
+    result = outputs(batch, 1, 0)[1:]
+    step_outcome(
         motion, errors, parents, l_d, psi_d, learners, radius, broken, diverged, steps, 100,
-        actions, weights, 7.0, False,
+        actions, weights, 7.0, False, *result,
     )  # fmt: skip
     return (heading, distance, bearing, actions), result
 

@@ -16,6 +16,8 @@ overlap and vectorises the lane loops (the RHS, with the branch-free fast_math f
 
 from __future__ import annotations
 
+import types
+
 import numpy as np
 from numba import njit, prange
 
@@ -270,30 +272,56 @@ def _undo_unhealthy(plant, state, integrals, start_state, start_integrals, limit
             diverged[b] = True
 
 
-def _make_control_step(parallel: bool):
-    integrate = njit(cache=True, error_model="numpy", parallel=parallel)(_integrate_all)
-    undo = njit(cache=True, error_model="numpy", parallel=parallel)(_undo_unhealthy)
-
-    @njit(cache=True, error_model="numpy")
-    def control_step(
-        plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
-        limit_position, limit_speed, diverged,
-    ):  # fmt: skip
-        """One control step for the whole batch, in place. A formation whose state turns
-        non-finite or absurd is restored to its state at the start of the step and flagged in
-        ``diverged``; flagged formations are frozen (not integrated) until reset. ``dt`` is the
-        physics substep (the whole control step for the kinematic plant, ``substeps`` = 1).
-        (The parallel loops live in their own functions: a prange inside a branch of this one
-        was lowered serially.)"""
-        start_state = state.copy()
-        start_integrals = integrals.copy()
-        integrate(plant, state, actions, modes, integrals, applied_torque, params, mu, dt,
-                  substeps, rk4)  # fmt: skip
-        undo(plant, state, integrals, start_state, start_integrals, limit_position, limit_speed,
-             diverged)  # fmt: skip
-
-    return control_step
+def _named_copy(function, suffix: str):
+    """The same Python function under another name. numba's on-disk cache is keyed by the
+    function's qualified name, line and code, NOT by its compile options: compiled serially
+    and in parallel from one function, the two variants share one cache entry and whichever
+    is compiled first is loaded for both (the parallel kernel then ran serially, at half the
+    speed on two cores). Distinct names give distinct entries."""
+    copy = types.FunctionType(
+        function.__code__, function.__globals__, function.__name__ + suffix,
+        function.__defaults__, function.__closure__,
+    )  # fmt: skip
+    copy.__qualname__ = function.__qualname__ + suffix
+    return copy
 
 
-control_step_serial = _make_control_step(parallel=False)
-control_step_parallel = _make_control_step(parallel=True)
+_integrate_serial = njit(cache=True, error_model="numpy")(_named_copy(_integrate_all, "_serial"))
+_integrate_parallel = njit(cache=True, error_model="numpy", parallel=True)(
+    _named_copy(_integrate_all, "_parallel")
+)
+_undo_serial = njit(cache=True, error_model="numpy")(_named_copy(_undo_unhealthy, "_serial"))
+_undo_parallel = njit(cache=True, error_model="numpy", parallel=True)(
+    _named_copy(_undo_unhealthy, "_parallel")
+)
+
+
+@njit(cache=True, error_model="numpy")
+def control_step_serial(
+    plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
+    limit_position, limit_speed, diverged,
+):  # fmt: skip
+    """One control step for the whole batch, in place. A formation whose state turns
+    non-finite or absurd is restored to its state at the start of the step and flagged in
+    ``diverged``; flagged formations are frozen (not integrated) until reset. ``dt`` is the
+    physics substep (the whole control step for the kinematic plant, ``substeps`` = 1)."""
+    start_state, start_integrals = state.copy(), integrals.copy()
+    _integrate_serial(plant, state, actions, modes, integrals, applied_torque, params, mu, dt,
+                      substeps, rk4)  # fmt: skip
+    _undo_serial(plant, state, integrals, start_state, start_integrals, limit_position,
+                 limit_speed, diverged)  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def control_step_parallel(
+    plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
+    limit_position, limit_speed, diverged,
+):  # fmt: skip
+    """:func:`control_step_serial` with the robots' chunks in parallel threads (the parallel
+    loops live in their own functions: a prange inside a branch of this one was lowered
+    serially)."""
+    start_state, start_integrals = state.copy(), integrals.copy()
+    _integrate_parallel(plant, state, actions, modes, integrals, applied_torque, params, mu,
+                        dt, substeps, rk4)  # fmt: skip
+    _undo_parallel(plant, state, integrals, start_state, start_integrals, limit_position,
+                   limit_speed, diverged)  # fmt: skip

@@ -1,4 +1,4 @@
-"""The scripted leader's path frame for a path FAMILY, compiled: one numba call per step.
+"""The scripted leader's path frame, compiled: one numba call per step for the whole batch.
 
 With a family of paths (``Randomization.paths``), :meth:`PathPool.query` runs one numpy query
 per path in use, and at a few formations per path its fixed cost (a spline query is ~100 small
@@ -13,6 +13,9 @@ by bracketed Newton on d/du |r(u) − p|² = 0 and let the end rays win where ne
 query also polishes "rival" samples on far stretches of the curve whose sampled distance is
 within the sampling error; this kernel does not, so the two can differ only for points almost
 equidistant from two stretches of the same spline (tested to agree to 1e-9 near the paths).
+:meth:`PathPool.frame` uses this kernel for every polyline/spline pool, a single path too
+(first for families; since the compiled control step also for one path, where the numpy query
+alone cost ~5x the physics of a batch-1 step).
 """
 
 from __future__ import annotations
