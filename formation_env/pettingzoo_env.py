@@ -168,13 +168,17 @@ class FormationParallelEnv(ParallelEnv):
             raise ValueError(f"missing actions for agent(s) {missing}")
         try:
             batch = np.array([[actions[a] for a in self.possible_agents]], dtype=float)
-        except ValueError:  # ragged: found below
+        except (TypeError, ValueError):  # ragged or not numbers: named below
             batch = None
         if batch is None or batch.shape != (1, len(self.possible_agents), 2):
             for agent in self.possible_agents:
-                action = np.asarray(actions[agent], dtype=float)  # raises on non-numbers
+                try:
+                    action = np.asarray(actions[agent], dtype=float)
+                except (TypeError, ValueError) as error:
+                    raise ValueError(f"action of {agent} is not numeric: {error}") from None
                 if action.shape != (2,):
                     raise ValueError(f"action of {agent} has shape {action.shape}; expected (2,)")
+            raise ValueError(f"actions {actions!r} are not one (2,) array per agent")
         result = self.episodes.step(batch, self.possible_agents)
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         agents = self.agents

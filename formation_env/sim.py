@@ -29,8 +29,8 @@ class BatchSim:
     Attributes (read-only by convention; the arrays are live views):
         state: (B, R, n) plant states (n = 3 kinematic, 5 rigid, 8 slip), SI units.
         time: (B,) seconds since each formation's reset (``time``, ``leader_speed`` and
-            ``path_index`` are replaced by new arrays when they change, never modified in
-            place: views share them).
+            ``path_index`` are read-only, replaced by new arrays when they change: views
+            share them).
         steps: (B,) control steps since each formation's reset.
         diverged: (B,) True once a formation's state turned non-finite or absurd; its state is
             then frozen at the last healthy value until reset.
@@ -168,6 +168,8 @@ class BatchSim:
         self.steps[index] = 0
         self.diverged[index] = False
         self._update_mu(index)
+        for shared in (self.time, self.leader_speed, self.path_index):
+            shared.setflags(write=False)  # views and step infos share them
 
     def _randomize(self, index: np.ndarray) -> None:
         s = self.scenario
@@ -275,6 +277,7 @@ class BatchSim:
         self._record_action(actions)
         self.steps += 1
         self.time = self.steps * sim.control_dt  # exact multiples: no drift over long runs
+        self.time.setflags(write=False)
 
     def _record_action(self, actions: np.ndarray) -> None:
         np.clip(actions, -self._action_bounds, self._action_bounds, out=self.last_action)

@@ -156,8 +156,11 @@ def test_nan_actions_raise_naming_the_agent_and_change_nothing():
     with pytest.raises(ValueError, match="follower_1"):
         e.step({"follower_0": np.zeros(2), "follower_1": np.array([np.nan, 0.0])})
     assert np.array_equal(e.state(), before)
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(ValueError, match="follower_0 has shape"):
         e.step({"follower_0": np.zeros(3), "follower_1": np.zeros(2)})
+    with pytest.raises(ValueError, match="follower_1 is not numeric"):
+        e.step({"follower_0": np.zeros(2), "follower_1": np.array(["a", "b"])})
+    assert np.array_equal(e.state(), before)
     with pytest.raises(ValueError, match="missing"):
         e.step({"follower_0": np.zeros(2)})
 

@@ -170,7 +170,7 @@ def test_kanayama_law_against_a_hand_computation(pose, saturates):
     scenario = presets.get("paper_a_case1")
     sim = BatchSim(scenario, batch_size=1, action_types="unicycle")
     sim.state[0, 0] = pose  # leader (x, y, θ)
-    sim.time[0] = 1.0
+    sim.time = np.array([1.0])
     view = formation_view(sim)
     leader = Kanayama(scenario=scenario, max_speed=10.0, max_turn_rate=10.0)
     leader.reset(view)
