@@ -30,7 +30,7 @@ from formation_env.scenario import Scenario
 from formation_env.sim import BatchSim
 
 ACTION_TYPES = ("torque", "unicycle")
-TERMINATIONS = ("diverged", "collision", "formation_broken")
+TERMINATIONS = outcome.TERMINATION_NAMES[1:]  # ("diverged", "collision", "formation_broken")
 OBSERVATION_LIMIT = 1e6
 """Observations are clipped to ±this so that they are always finite (documented)."""
 
@@ -366,7 +366,7 @@ class FormationEpisodes:
         codes = code.tolist()
         termination: list[str | None] = [None] * self.batch_size
         if any(codes):
-            termination = [None if c == 0 else TERMINATIONS[c - 1] for c in codes]
+            termination = [outcome.TERMINATION_NAMES[c] for c in codes]
         info = {
             "procrustes": procrustes,
             "distance_error": distance_error,

@@ -71,7 +71,9 @@ def procrustes(point, heading, parents, desired_distance, desired_bearing):
 
 
 NO_TERMINATION, DIVERGED, COLLISION, FORMATION_BROKEN = 0, 1, 2, 3
-"""Termination codes of :func:`step_outcome`, in episode.TERMINATIONS order (first wins)."""
+"""Termination codes of :func:`step_outcome`; where several apply the first wins."""
+TERMINATION_NAMES = (None, "diverged", "collision", "formation_broken")
+"""``info["termination"]`` of each code."""
 
 
 @njit(cache=True)
