@@ -303,13 +303,12 @@ class BatchSim:
     def desired_points(self) -> np.ndarray:
         """(B, R, 2) the desired formation from the leader pose and the (l_d, ψ_d) tree."""
         points = self.look_ahead_points()
-        s = self.scenario
         return geometry.desired_formation(
             points[:, 0],
             self.state[..., 2],
             self._parents,
-            np.asarray(s.desired_distance),
-            np.asarray(s.desired_bearing),
+            self._desired_distance,
+            self._desired_bearing,
         )
 
     def shape_distortion(self) -> np.ndarray:
