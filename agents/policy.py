@@ -85,14 +85,13 @@ class LearnedPolicy(Policy):
     ) -> np.ndarray:
         """(B, F, 2) the model's actions in [−1, 1]; ``base_action`` (B, F, 2) is the residual
         baseline's action on this view (observed by residual policies)."""
-        observations = follower_observations(
-            view, bool(self.metadata.get("slip_signals")), bool(self.metadata.get("mu_estimate"))
-        )
+        residual_action = None
         if self.residual is not None:
             if base_action is None:
                 base_action = self.residual.act(view)
-            observations = np.concatenate([observations, base_action / self._scale(view)], -1)
-        observations = finite_observations(observations)
+            residual_action = base_action / self._scale(view)
+        slip, mu = bool(self.metadata.get("slip_signals")), bool(self.metadata.get("mu_estimate"))
+        observations = finite_observations(follower_observations(view, slip, mu, residual_action))
         flat = observations.reshape(-1, observations.shape[-1])
         if self.normalization is not None:
             flat = self.normalization.apply(flat)

@@ -257,11 +257,14 @@ class FormationEpisodes:
     # --- observations ---------------------------------------------------------------------
     def _measure(self) -> np.ndarray:
         config = self.config
-        obs = follower_observations(self.view, config.slip_signals, config.mu_estimate)
-        obs = obs[:, self.learners]
+        residual_action = None
         if self.residual is not None:  # the baseline acts once per view; its action is observed
-            self._base_action = self.residual.act(self.view)[:, self.learners]
-            obs = np.concatenate([obs, self._base_action / self.action_scale], axis=-1)
+            base_action = self.residual.act(self.view)
+            self._base_action = base_action[:, self.learners]
+            residual_action = base_action / self.action_scale
+        obs = follower_observations(
+            self.view, config.slip_signals, config.mu_estimate, residual_action
+        )[:, self.learners]
         if self.config.observation_noise > 0:
             obs = obs + self._noise.normal(0.0, self.config.observation_noise, obs.shape)
         return finite_observations(obs)

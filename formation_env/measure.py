@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
+from formation_env import observation_spec
 from formation_env.dynamics.kernel import KINEMATIC, RIGID, SLIP  # the plant codes
 from formation_env.dynamics.rigid import rigid_rhs_compiled
 from formation_env.dynamics.slip import slip_rhs_compiled
@@ -42,6 +43,26 @@ APPLIED_TORQUE, LAST_ACTION, MU = 16, 18, 20
 MOTION_CHANNELS = 21
 # Channels of the error buffer (B, F, 3): l, ψ, γ of every follower.
 DISTANCE, BEARING, RELATIVE_HEADING = 0, 1, 2
+
+# Observation entries (formation_env.observation_spec, the one declaration), by position in
+# their block; the option blocks follow the always-present one at run-time offsets.
+_at = observation_spec.position
+DISTANCE_ERROR, BEARING_ERROR = _at("distance_error"), _at("bearing_error")
+DISTANCE_RATE, BEARING_RATE = _at("distance_rate"), _at("bearing_rate")
+SIN_GAMMA, COS_GAMMA = _at("sin_relative_heading"), _at("cos_relative_heading")
+OWN_SPEED, OWN_TURN_RATE = _at("forward_speed"), _at("turn_rate")
+OWN_LATERAL, OWN_WHEEL_RIGHT = _at("lateral_velocity"), _at("wheel_speed_right")
+OWN_WHEEL_LEFT, LEADER_SPEED = _at("wheel_speed_left"), _at("leader_speed")
+LEADER_TURN_RATE = _at("leader_turn_rate")
+LEADER_ACCELERATION_X = _at("leader_acceleration_x")
+LEADER_ACCELERATION_Y = _at("leader_acceleration_y")
+LEADER_TURN_ACCELERATION = _at("leader_turn_acceleration")
+OWN_DISTANCE, SIN_BEARING, COS_BEARING = _at("distance"), _at("sin_bearing"), _at("cos_bearing")
+SLIP_RATIO_RIGHT, SLIP_RATIO_LEFT = _at("slip_ratio_right"), _at("slip_ratio_left")
+SLIP_ANGLE, MU_ESTIMATE = _at("slip_angle"), _at("mu_estimate")
+BASE_SIZE = len(observation_spec.block(None))
+SLIP_SIZE = len(observation_spec.block("slip_signals"))
+MU_SIZE = len(observation_spec.block("mu_estimate"))
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
@@ -167,7 +188,7 @@ def finite(value, limit):
 
 @njit(cache=True, inline="always")
 def _size(slip_signals, mu_estimate):
-    return 19 + (3 if slip_signals else 0) + (1 if mu_estimate else 0)
+    return BASE_SIZE + (SLIP_SIZE if slip_signals else 0) + (MU_SIZE if mu_estimate else 0)
 
 
 @njit(cache=True, inline="always")
@@ -189,32 +210,36 @@ def _fill(
     if plant != KINEMATIC:
         lateral -= com_offset * w
     ax, ay = lead[LOOK_AHEAD_ACCELERATION], lead[LOOK_AHEAD_ACCELERATION + 1]
-    o[0] = e[DISTANCE] - desired_distance[f]
-    o[1] = wrap(e[BEARING] - desired_bearing[f])
-    o[2] = (rx * qx + ry * qy) / l
-    o[3] = (rx * qy - ry * qx) / (l * l) - lead[TURN_RATE]
-    o[4] = math.sin(e[RELATIVE_HEADING])
-    o[5] = math.cos(e[RELATIVE_HEADING])
-    o[6] = me[FORWARD_SPEED]
-    o[7] = w
-    o[8] = lateral
-    o[9], o[10] = me[WHEEL_SPEEDS], me[WHEEL_SPEEDS + 1]
-    o[11], o[12] = lead[FORWARD_SPEED], lead[TURN_RATE]
-    o[13], o[14] = c * ax + s * ay, -s * ax + c * ay
-    o[15] = lead[TURN_ACCELERATION]
-    o[16] = e[DISTANCE]
-    o[17], o[18] = math.sin(e[BEARING]), math.cos(e[BEARING])
-    n = 19
+    o[DISTANCE_ERROR] = e[DISTANCE] - desired_distance[f]
+    o[BEARING_ERROR] = wrap(e[BEARING] - desired_bearing[f])
+    o[DISTANCE_RATE] = (rx * qx + ry * qy) / l
+    o[BEARING_RATE] = (rx * qy - ry * qx) / (l * l) - lead[TURN_RATE]
+    o[SIN_GAMMA] = math.sin(e[RELATIVE_HEADING])
+    o[COS_GAMMA] = math.cos(e[RELATIVE_HEADING])
+    o[OWN_SPEED] = me[FORWARD_SPEED]
+    o[OWN_TURN_RATE] = w
+    o[OWN_LATERAL] = lateral
+    o[OWN_WHEEL_RIGHT], o[OWN_WHEEL_LEFT] = me[WHEEL_SPEEDS], me[WHEEL_SPEEDS + 1]
+    o[LEADER_SPEED], o[LEADER_TURN_RATE] = lead[FORWARD_SPEED], lead[TURN_RATE]
+    o[LEADER_ACCELERATION_X] = c * ax + s * ay
+    o[LEADER_ACCELERATION_Y] = -s * ax + c * ay
+    o[LEADER_TURN_ACCELERATION] = lead[TURN_ACCELERATION]
+    o[OWN_DISTANCE] = e[DISTANCE]
+    o[SIN_BEARING], o[COS_BEARING] = math.sin(e[BEARING]), math.cos(e[BEARING])
+    n = BASE_SIZE
     if slip_signals:
         if plant == SLIP:
             v0 = c * vx + s * vy
-            for i, side in enumerate((1.0, -1.0)):
-                ground = v0 + side * half_axle * w
-                rolling = wheel_radius * me[WHEEL_SPEEDS + i]
-                o[n + i] = (rolling - ground) / max(abs(ground), velocity_epsilon)
-            o[n + 2] = math.atan2(lateral, max(abs(v0), velocity_epsilon))
+            ground_right, ground_left = v0 + half_axle * w, v0 - half_axle * w
+            o[n + SLIP_RATIO_RIGHT] = (wheel_radius * me[WHEEL_SPEEDS] - ground_right) / max(
+                abs(ground_right), velocity_epsilon
+            )
+            o[n + SLIP_RATIO_LEFT] = (wheel_radius * me[WHEEL_SPEEDS + 1] - ground_left) / max(
+                abs(ground_left), velocity_epsilon
+            )
+            o[n + SLIP_ANGLE] = math.atan2(lateral, max(abs(v0), velocity_epsilon))
         else:
-            o[n] = o[n + 1] = o[n + 2] = 0.0
-        n += 3
+            o[n + SLIP_RATIO_RIGHT] = o[n + SLIP_RATIO_LEFT] = o[n + SLIP_ANGLE] = 0.0
+        n += SLIP_SIZE
     if mu_estimate:
-        o[n] = me[MU]
+        o[n + MU_ESTIMATE] = me[MU]

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from formation_env import measure
+from formation_env import measure, observation_spec
 from formation_env.dynamics.kernel import PLANTS
 from formation_env.params import RobotParams, TractionParams
 from formation_env.sim import BatchSim
@@ -133,62 +133,32 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
     )
 
 
-# --- the follower observation vector of the RL faces -----------------------------------------
-OBSERVATION_FIELDS: tuple[tuple[str, str], ...] = (
-    ("distance_error", "e_l = l − l_d, m"),
-    ("bearing_error", "e_ψ = wrap(ψ − ψ_d), rad"),
-    ("distance_rate", "l̇, m/s"),
-    ("bearing_rate", "ψ̇, rad/s"),
-    ("sin_relative_heading", "sin γ, γ = θ_K + ψ − θ_j"),
-    ("cos_relative_heading", "cos γ"),
-    ("forward_speed", "own v0, m/s"),
-    ("turn_rate", "own φ̇, rad/s"),
-    ("lateral_velocity", "own η̇ at P0, m/s (0 without slip)"),
-    ("wheel_speed_right", "ω1, rad/s (0 on the kinematic plant)"),
-    ("wheel_speed_left", "ω2, rad/s (0 on the kinematic plant)"),
-    ("leader_speed", "direct leader's v0 (broadcast), m/s"),
-    ("leader_turn_rate", "direct leader's φ̇ (broadcast), rad/s"),
-    ("leader_acceleration_x", "direct leader's look-ahead acceleration, own frame x, m/s²"),
-    ("leader_acceleration_y", "… own frame y, m/s²"),
-    ("leader_turn_acceleration", "direct leader's φ̈ (broadcast), rad/s²"),
-    ("distance", "l, m (with e_l it gives l_d)"),
-    ("sin_bearing", "sin ψ (the l-ψ kinematics depend on ψ itself, not only on e_ψ)"),
-    ("cos_bearing", "cos ψ"),
-)
-SLIP_FIELDS: tuple[tuple[str, str], ...] = (
-    ("slip_ratio_right", "sr1 (slip plant; 0 otherwise)"),
-    ("slip_ratio_left", "sr2"),
-    ("slip_angle", "sa, rad"),
-)
-MU_FIELD = (("mu_estimate", "μ under the robot (exact; add noise for an estimate)"),)
-
-
-RESIDUAL_FIELDS = (
-    ("residual_action_0", "residual baseline's action / scale: τ_R/τ_max (or v/v_max)"),
-    ("residual_action_1", "… τ_L/τ_max (or ω/ω_max)"),
-)
-
-
+# --- the follower observation vector of the RL faces (declared in observation_spec) --------
 def observation_fields(
-    slip_signals: bool, mu_estimate: bool, residual: bool = False
-) -> tuple[tuple[str, str], ...]:
-    """(name, meaning and unit) of every entry of the follower observation, in order."""
-    return (
-        OBSERVATION_FIELDS
-        + (SLIP_FIELDS if slip_signals else ())
-        + (MU_FIELD if mu_estimate else ())
-        + (RESIDUAL_FIELDS if residual else ())
-    )
+    slip_signals: bool = False, mu_estimate: bool = False, residual: bool = False
+) -> tuple[observation_spec.ObservationField, ...]:
+    """Every entry of the follower observation with these options, in order (see
+    :mod:`formation_env.observation_spec`)."""
+    return observation_spec.fields(slip_signals, mu_estimate, residual)
 
 
 def follower_observations(
-    view: FormationView, slip_signals: bool = False, mu_estimate: bool = False
+    view: FormationView,
+    slip_signals: bool = False,
+    mu_estimate: bool = False,
+    residual_action: np.ndarray | None = None,
 ) -> np.ndarray:
-    """(B, F, n) follower observations in each follower's own frame (see OBSERVATION_FIELDS;
-    one compiled call, :func:`formation_env.measure.observations`)."""
+    """(B, F, n) follower observations in each follower's own frame, entries as
+    :func:`observation_fields` lists them (one compiled call,
+    :func:`formation_env.measure.observations`). ``residual_action`` (B, F, 2): the residual
+    baseline's NORMALISED action on this view, appended (the ``residual`` block). Not yet
+    finite-clipped: see :func:`formation_env.episode.finite_observations`."""
     robot = view.robot
-    return measure.observations(
+    observations = measure.observations(
         view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
         PLANTS[view.plant], robot.com_offset, robot.wheel_radius, robot.half_axle,
         view.traction.velocity_epsilon, slip_signals, mu_estimate,
     )  # fmt: skip
+    if residual_action is None:
+        return observations
+    return np.concatenate([observations, residual_action], axis=-1)

@@ -23,9 +23,10 @@ class FormationParallelEnv(ParallelEnv):
     ## Description
     A scripted leader (robot 0, a baseline named by the scenario's ``leader_policy``) follows a
     path; each follower ``follower_j`` (robot j + 1) keeps its distance l and bearing ψ to its
-    direct leader at (l_d, ψ_d) (SPEC §3, §7). Plants: kinematic unicycle, dynamic without slip,
-    dynamic with Pacejka wheel slip (the scenario's ``plant``). One environment step is one
-    control step of the scenario (its ``sim.control_dt``; physics substeps inside).
+    direct leader at (l_d, ψ_d) (docs/environment.md). Plants: kinematic unicycle, dynamic
+    without slip, dynamic with Pacejka wheel slip (the scenario's ``plant``). One environment
+    step is one control step of the scenario (its ``sim.control_dt``; physics substeps
+    inside).
 
     ## Action Space
     ``Box(-1, 1, (2,), float32)`` per agent. ``action_type="torque"``: (τ_right, τ_left) / τ_max;
@@ -35,34 +36,40 @@ class FormationParallelEnv(ParallelEnv):
 
     ## Observation Space
     ``Box(-1e6, 1e6, (n,), float32)`` per agent, in the follower's own frame
-    (``formation_env.observe.OBSERVATION_FIELDS``):
+    (declared once in ``formation_env.observation_spec``; this table is checked against it):
 
-    | index | observation | unit |
-    |-------|-------------|------|
-    | 0 | e_l = l − l_d | m |
-    | 1 | e_ψ = wrap(ψ − ψ_d) | rad |
-    | 2 | l̇ | m/s |
-    | 3 | ψ̇ | rad/s |
-    | 4 | sin γ (γ = θ_K + ψ − θ_j) | — |
-    | 5 | cos γ | — |
-    | 6 | own forward speed v0 | m/s |
-    | 7 | own turn rate φ̇ | rad/s |
-    | 8 | own lateral velocity η̇ at the axle (0 without slip) | m/s |
-    | 9 | right wheel speed ω1 (0 on the kinematic plant) | rad/s |
-    | 10 | left wheel speed ω2 | rad/s |
-    | 11 | direct leader's forward speed (broadcast) | m/s |
-    | 12 | direct leader's turn rate | rad/s |
-    | 13 | direct leader's look-ahead acceleration, own-frame x | m/s² |
-    | 14 | … own-frame y | m/s² |
-    | 15 | direct leader's turn acceleration | rad/s² |
-    | 16 | l, the distance to the direct leader | m |
-    | 17, 18 | sin ψ, cos ψ of the bearing | — |
-    | 19–21 | slip ratios right, left and slip angle (``slip_signals=True``) | —, —, rad |
-    | next | μ under the robot (``mu_estimate=True``) | — |
-    | last 2 | the residual baseline's normalised action (``residual=NAME``) | — |
+    | index | name | meaning | unit |
+    |---|---|---|---|
+    | 0 | ``distance_error`` | e_l = l − l_d | m |
+    | 1 | ``bearing_error`` | e_ψ = wrap(ψ − ψ_d) | rad |
+    | 2 | ``distance_rate`` | l̇ | m/s |
+    | 3 | ``bearing_rate`` | ψ̇ | rad/s |
+    | 4 | ``sin_relative_heading`` | sin γ (γ = θ_K + ψ − θ_j) | — |
+    | 5 | ``cos_relative_heading`` | cos γ | — |
+    | 6 | ``forward_speed`` | own forward speed v0 | m/s |
+    | 7 | ``turn_rate`` | own turn rate φ̇ | rad/s |
+    | 8 | ``lateral_velocity`` | own lateral velocity η̇ at P0 (0 without slip) | m/s |
+    | 9 | ``wheel_speed_right`` | right wheel speed ω1 (0 if kinematic) | rad/s |
+    | 10 | ``wheel_speed_left`` | left wheel speed ω2 (0 if kinematic) | rad/s |
+    | 11 | ``leader_speed`` | direct leader's v0 (broadcast) | m/s |
+    | 12 | ``leader_turn_rate`` | direct leader's φ̇ (broadcast) | rad/s |
+    | 13 | ``leader_acceleration_x`` | leader's look-ahead acceleration, own x | m/s² |
+    | 14 | ``leader_acceleration_y`` | leader's look-ahead acceleration, own y | m/s² |
+    | 15 | ``leader_turn_acceleration`` | direct leader's φ̈ (broadcast) | rad/s² |
+    | 16 | ``distance`` | l to the direct leader (with e_l: l_d) | m |
+    | 17 | ``sin_bearing`` | sin ψ (the l-ψ rates depend on ψ itself) | — |
+    | 18 | ``cos_bearing`` | cos ψ | — |
+    | 19 | ``slip_ratio_right`` | [``slip_signals``] slip ratio sr1, right (0 if no slip) | — |
+    | 20 | ``slip_ratio_left`` | [``slip_signals``] slip ratio sr2, left | — |
+    | 21 | ``slip_angle`` | [``slip_signals``] slip angle sa | rad |
+    | 22 | ``mu_estimate`` | [``mu_estimate``] μ under the robot (exact) | — |
+    | 23 | ``residual_action_0`` | [``residual``] residual baseline: τ_R/τ_max or v/v_max | — |
+    | 24 | ``residual_action_1`` | [``residual``] residual baseline: τ_L/τ_max or ω/ω_max | — |
 
-    ``observation_noise`` adds seeded Gaussian noise, ``observation_delay`` delays by whole
-    control steps. Observations are always finite (clipped to ±1e6).
+    The entries of an option that is off are absent (later blocks move up); the user's
+    ``extra_observations`` (formation_env.hooks) come last. ``observation_noise`` adds seeded
+    Gaussian noise, ``observation_delay`` delays by whole control steps. Observations are
+    always finite (clipped to ±1e6).
 
     ## Rewards
     Per follower j and step: −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² with d_P the formation's

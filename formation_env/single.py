@@ -30,8 +30,9 @@ class FollowerEnv(gym.Env):
 
     ## Observation Space
     ``Box(-1e6, 1e6, (n,), float32)``: the follower observation whose table is in
-    :class:`formation_env.pettingzoo_env.FormationParallelEnv` (16 entries, +3 with
-    ``slip_signals``, +1 with ``mu_estimate``).
+    :class:`formation_env.pettingzoo_env.FormationParallelEnv` (19 entries, +3 with
+    ``slip_signals``, +1 with ``mu_estimate``, +2 with ``residual``; declared in
+    ``formation_env.observation_spec``).
 
     ## Rewards
     −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² of this follower (``info["reward_terms"]``).
