@@ -1,7 +1,9 @@
 """formation-env: leader-follower formation control of wheeled mobile robots with wheel slip.
 
-The simulation core (params, dynamics, paths, geometry, scenarios, BatchSim) is importable
-without any RL library; the environment faces import their dependencies lazily.
+The simulation core (params, dynamics, paths, geometry, scenarios, BatchSim, the measurement
+and the step outcome) imports no RL library and nothing above it (tests/test_layering.py); the
+environment faces import their dependencies lazily. With gymnasium installed, importing the
+package registers ``formation_env/Follower-v0``.
 """
 
 from formation_env.params import InnerLoopParams, RobotParams, SimParams, TractionParams
@@ -14,9 +16,12 @@ __version__ = "0.1.0"
 
 
 def _register() -> None:
-    """``gymnasium.make("formation_env/Follower-v0", ...)`` (the env module loads lazily)."""
-    import gymnasium
-
+    """``gymnasium.make("formation_env/Follower-v0", ...)`` (the env module loads lazily).
+    Without gymnasium installed the core still imports (tests/test_layering.py)."""
+    try:
+        import gymnasium
+    except ImportError:
+        return
     if "formation_env/Follower-v0" not in gymnasium.registry:
         gymnasium.register(
             id="formation_env/Follower-v0", entry_point="formation_env.single:FollowerEnv"

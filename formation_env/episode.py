@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from formation_env import outcome
+from formation_env import measure, outcome
 from formation_env import reward as reward_module
 from formation_env.measure import finite
 from formation_env.observe import (
@@ -240,19 +240,14 @@ class FormationEpisodes:
         self.view: FormationView = formation_view(self.sim)
         every = self.learners.size == followers and (self.learners == np.arange(followers)).all()
         self._learner_slots = slice(1, None) if every else 1 + self.learners
-        # Constants of the compiled post-step call, fixed with the scenario and the config at
-        # construction (replace the FormationEpisodes to change them; do not mutate .config).
-        self._max_steps = scenario.max_steps
-        model = (robot.com_offset, robot.wheel_radius, robot.half_axle)
-        self._observation_model = np.array([*model, scenario.traction.velocity_epsilon])
-        broken = scenario.formation_broken_distance
-        self._limits = (  # of the episode-end rules, as outcome.step_outcome takes them
-            -1.0 if scenario.collision_radius is None else scenario.collision_radius,
-            np.inf if broken is None else broken,
-            reward_module.BROKEN_DISTANCE_WHEN_OFF if broken is None else broken,
-        )
-        w = self.config.reward
-        self._weights = np.array([w.procrustes, w.distance, w.bearing, w.effort, w.termination])
+        # Named bundles of the compiled post-step call, fixed with the scenario and the config
+        # at construction (replace the FormationEpisodes to change them; .config is frozen).
+        self._observation_options = measure.observation_options(
+            robot, scenario.traction, self.config.slip_signals, self.config.mu_estimate,
+            OBSERVATION_LIMIT,
+        )  # fmt: skip
+        self._limits = outcome.episode_limits(scenario)
+        self._reward = reward_module.reward_record(self.config.reward, self.config.team_reward)
 
     # --- observations ---------------------------------------------------------------------
     def _measure(self) -> np.ndarray:
@@ -351,17 +346,13 @@ class FormationEpisodes:
         """The new view, the observations and the outcome of the step just taken: one compiled
         call (``outcome.observe_and_score``); with a residual baseline or observation noise
         the observations are then built from the view (``_measure``)."""
-        sim, config, (radius, broken, penalty_distance) = self.sim, self.config, self._limits
+        sim, config = self.sim, self.config
         motion, errors = measurement_buffers(sim)
         fast = self.residual is None and config.observation_noise == 0
         out = outcome.outputs(self.batch_size, self.num_followers, self._base_size if fast else 0)
         outcome.observe_and_score(
-            sim._plant_code, sim._full_state, sim.last_action, sim.applied_torque, sim.mu,
-            sim.params, sim._parents, motion, errors, sim._desired_distance,
-            sim._desired_bearing, self._observation_model, config.slip_signals,
-            config.mu_estimate, fast, self.learners, OBSERVATION_LIMIT, radius, broken,
-            sim.diverged, sim.steps, self._max_steps, actions, self._weights, penalty_distance,
-            config.team_reward, *out,
+            sim.arrays, motion, errors, self._observation_options, fast, self.learners, actions,
+            self._limits, self._reward, out,
         )  # fmt: skip
         observations, procrustes, distance_error, bearing_error, code, terms, rewards = out
         self.view = measured_view(sim, motion, errors)
@@ -378,5 +369,5 @@ class FormationEpisodes:
             "termination": termination,
             "time": sim.time,
         }
-        truncated = sim.steps >= self._max_steps
+        truncated = sim.steps >= self.scenario.max_steps
         return StepResult(observations, rewards, code > 0, truncated, info)

@@ -14,6 +14,7 @@ robot's OWN (possibly randomised) parameters, the same function the integrator s
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -22,6 +23,7 @@ from formation_env import observation_spec
 from formation_env.dynamics.kernel import KINEMATIC, RIGID, SLIP  # the plant codes
 from formation_env.dynamics.rigid import rigid_rhs_compiled
 from formation_env.dynamics.slip import slip_rhs_compiled
+from formation_env.geometry_compiled import wrap
 from formation_env.params import (
     COM_OFFSET,
     CURVATURE,
@@ -33,6 +35,8 @@ from formation_env.params import (
     VELOCITY_EPSILON,
     WHEEL_INERTIA,
     WHEEL_RADIUS,
+    RobotParams,
+    TractionParams,
 )
 from formation_env.params import LOOK_AHEAD as LOOK_AHEAD_PARAMETER
 
@@ -63,25 +67,21 @@ SLIP_ANGLE, MU_ESTIMATE = _at("slip_angle"), _at("mu_estimate")
 BASE_SIZE = len(observation_spec.block(None))
 SLIP_SIZE = len(observation_spec.block("slip_signals"))
 MU_SIZE = len(observation_spec.block("mu_estimate"))
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
-
-
-@njit(cache=True, inline="always")
-def wrap(angle):
-    """geometry.wrap_angle for one float: (−π, π], values in range unchanged (bit-exact)."""
-    if -_PI < angle <= _PI:
-        return angle
-    wrapped = _PI - (_PI - angle) % _TWO_PI
-    return wrapped + _TWO_PI if wrapped <= -_PI else wrapped
 
 
 @njit(cache=True)
-def measure(plant, state, last_action, applied_torque, mu, params, parents, motion, errors):
+def measure(sim, motion, errors):
     """Fill ``motion`` (B, R, MOTION_CHANNELS) with the motion of every robot and ``errors``
-    (B, R − 1, 3) with (l, ψ, γ) of every follower. ``state`` (B, R, ≥n), the held
-    ``applied_torque`` and ``last_action`` (B, R, 2), ``mu`` (B, R), ``params`` (B, R, P),
-    ``parents`` (R,)."""
+    (B, R − 1, 3) with (l, ψ, γ) of every follower, from ``sim`` (a
+    :class:`formation_env.sim.SimArrays`: the states, the held inputs, μ, the parameters and
+    the tree)."""
+    plant, state, last_action, applied_torque = (
+        sim.plant,
+        sim.state,
+        sim.last_action,
+        sim.applied_torque,
+    )
+    mu, params, parents = sim.mu, sim.params, sim.parents
     batch, robots = state.shape[0], state.shape[1]
     for b in range(batch):
         for r in range(robots):
@@ -142,42 +142,66 @@ def measure(plant, state, last_action, applied_torque, mu, params, parents, moti
             e[RELATIVE_HEADING] = wrap(m[k, HEADING] + e[BEARING] - m[j, HEADING])
 
 
+OBSERVATION_OPTIONS = np.dtype(
+    [
+        ("slip_signals", "?"),  # the slip_signals block
+        ("mu_estimate", "?"),  # the mu_estimate block
+        ("limit", "f8"),  # learner observations are clipped to ±limit (NaN → 0)
+        ("com_offset", "f8"),  # d, m (the model the observation is built with)
+        ("wheel_radius", "f8"),  # r, m
+        ("half_axle", "f8"),  # b, m
+        ("velocity_epsilon", "f8"),  # v_eps, m/s
+    ]
+)
+"""The named bundle (a one-element structured array) of the observation's options and model."""
+
+
+@lru_cache(maxsize=64)
+def observation_options(
+    robot: RobotParams,
+    traction: TractionParams,
+    slip_signals: bool,
+    mu_estimate: bool,
+    limit: float = math.inf,
+) -> np.ndarray:
+    """The read-only :data:`OBSERVATION_OPTIONS` bundle (cached: the same array each call)."""
+    options = np.zeros(1, dtype=OBSERVATION_OPTIONS)
+    options[0] = (
+        slip_signals, mu_estimate, limit, robot.com_offset, robot.wheel_radius, robot.half_axle,
+        traction.velocity_epsilon,
+    )  # fmt: skip
+    options.setflags(write=False)
+    return options
+
+
 @njit(cache=True)
-def observations(
-    motion, errors, parents, desired_distance, desired_bearing,
-    plant, com_offset, wheel_radius, half_axle, velocity_epsilon, slip_signals, mu_estimate,
-):  # fmt: skip
+def observations(motion, errors, parents, desired_distance, desired_bearing, plant, options):
     """(B, F, n) follower observations from the buffers of :func:`measure`, entries in the
-    order of observe.observation_fields."""
+    order of formation_env.observation_spec; ``options`` an :data:`OBSERVATION_OPTIONS`."""
     batch, followers = errors.shape[0], errors.shape[1]
-    out = np.empty((batch, followers, _size(slip_signals, mu_estimate)))
+    out = np.empty((batch, followers, _size(options[0])))
     for b in range(batch):
         for f in range(followers):
             _fill(out[b, f], motion[b], errors[b, f], f, parents, desired_distance,
-                  desired_bearing, plant, com_offset, wheel_radius, half_axle, velocity_epsilon,
-                  slip_signals, mu_estimate)  # fmt: skip
+                  desired_bearing, plant, options[0])  # fmt: skip
     return out
 
 
 @njit(cache=True)
-def learner_observations(
-    motion, errors, parents, desired_distance, desired_bearing,
-    plant, com_offset, wheel_radius, half_axle, velocity_epsilon, slip_signals, mu_estimate,
-    learners, limit, out,
-):  # fmt: skip
+def learner_observations(sim, motion, errors, options, learners, out):
     """The env's observations in one call, into ``out`` (B, F_learn, n) float32:
-    :func:`observations` of the followers ``learners``, NaN → 0 and clipped to ±``limit``
-    (episode.finite_observations)."""
+    :func:`observations` of the followers ``learners``, NaN → 0 and clipped to
+    ±``options.limit`` (episode.finite_observations)."""
     batch = errors.shape[0]
-    size = _size(slip_signals, mu_estimate)
+    option = options[0]
+    size = _size(option)
     o = np.empty(size)
     for b in range(batch):
         for i in range(learners.size):
-            _fill(o, motion[b], errors[b, learners[i]], learners[i], parents, desired_distance,
-                  desired_bearing, plant, com_offset, wheel_radius, half_axle, velocity_epsilon,
-                  slip_signals, mu_estimate)  # fmt: skip
+            _fill(o, motion[b], errors[b, learners[i]], learners[i], sim.parents,
+                  sim.desired_distance, sim.desired_bearing, sim.plant, option)  # fmt: skip
             for k in range(size):
-                out[b, i, k] = finite(o[k], limit)
+                out[b, i, k] = finite(o[k], option.limit)
 
 
 @njit(cache=True, inline="always")
@@ -187,17 +211,20 @@ def finite(value, limit):
 
 
 @njit(cache=True, inline="always")
-def _size(slip_signals, mu_estimate):
-    return BASE_SIZE + (SLIP_SIZE if slip_signals else 0) + (MU_SIZE if mu_estimate else 0)
+def _size(option):
+    return (
+        BASE_SIZE
+        + (SLIP_SIZE if option.slip_signals else 0)
+        + (MU_SIZE if option.mu_estimate else 0)
+    )
 
 
 @njit(cache=True, inline="always")
-def _fill(
-    o, motion, e, f, parents, desired_distance, desired_bearing,
-    plant, com_offset, wheel_radius, half_axle, velocity_epsilon, slip_signals, mu_estimate,
-):  # fmt: skip
+def _fill(o, motion, e, f, parents, desired_distance, desired_bearing, plant, option):
     """Observation ``o`` of follower ``f`` (robot f + 1) of one formation (``motion`` (R, C),
-    its errors ``e`` (3,))."""
+    its errors ``e`` (3,)); ``option`` one :data:`OBSERVATION_OPTIONS` record."""
+    com_offset, wheel_radius = option.com_offset, option.wheel_radius
+    half_axle, velocity_epsilon = option.half_axle, option.velocity_epsilon
     me, lead = motion[f + 1], motion[parents[f + 1]]
     rx = me[LOOK_AHEAD] - lead[LOOK_AHEAD]
     ry = me[LOOK_AHEAD + 1] - lead[LOOK_AHEAD + 1]
@@ -227,7 +254,7 @@ def _fill(
     o[OWN_DISTANCE] = e[DISTANCE]
     o[SIN_BEARING], o[COS_BEARING] = math.sin(e[BEARING]), math.cos(e[BEARING])
     n = BASE_SIZE
-    if slip_signals:
+    if option.slip_signals:
         if plant == SLIP:
             v0 = c * vx + s * vy
             ground_right, ground_left = v0 + half_axle * w, v0 - half_axle * w
@@ -241,5 +268,5 @@ def _fill(
         else:
             o[n + SLIP_RATIO_RIGHT] = o[n + SLIP_RATIO_LEFT] = o[n + SLIP_ANGLE] = 0.0
         n += SLIP_SIZE
-    if mu_estimate:
+    if option.mu_estimate:
         o[n + MU_ESTIMATE] = me[MU]

@@ -97,10 +97,7 @@ def formation_view(sim: BatchSim) -> FormationView:
     """Measure every formation of ``sim`` (no state changes; one compiled call,
     :func:`formation_env.measure.measure`)."""
     motion, errors = measurement_buffers(sim)
-    measure.measure(
-        sim._plant_code, sim._full_state, sim.last_action, sim.applied_torque, sim.mu,
-        sim.params, sim._parents, motion, errors,
-    )  # fmt: skip
+    measure.measure(sim.arrays, motion, errors)
     return measured_view(sim, motion, errors)
 
 
@@ -122,9 +119,9 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
         plant=sim.plant,
         motion=motion,
         errors=errors,
-        parents=sim._parents,
-        desired_distance=sim._desired_distance,
-        desired_bearing=sim._desired_bearing,
+        parents=sim.parents,
+        desired_distance=sim.desired_distance,
+        desired_bearing=sim.desired_bearing,
         leader_speed=sim.leader_speed,
         path_index=sim.path_index,
         robot=s.robot,
@@ -153,11 +150,10 @@ def follower_observations(
     :func:`formation_env.measure.observations`). ``residual_action`` (B, F, 2): the residual
     baseline's NORMALISED action on this view, appended (the ``residual`` block). Not yet
     finite-clipped: see :func:`formation_env.episode.finite_observations`."""
-    robot = view.robot
+    options = measure.observation_options(view.robot, view.traction, slip_signals, mu_estimate)
     observations = measure.observations(
         view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
-        PLANTS[view.plant], robot.com_offset, robot.wheel_radius, robot.half_axle,
-        view.traction.velocity_epsilon, slip_signals, mu_estimate,
+        PLANTS[view.plant], options,
     )  # fmt: skip
     if residual_action is None:
         return observations

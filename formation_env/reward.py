@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass, fields
 
 import numpy as np
 from numba import njit
@@ -39,7 +39,22 @@ class RewardWeights:
                 )
 
 
-REWARD_TERMS = ("procrustes", "distance", "bearing", "effort", "termination")
+REWARD_TERMS = tuple(f.name for f in fields(RewardWeights))
+"""The built-in reward terms, one per weight, in the order of ``info["reward_terms"]``."""
+PROCRUSTES, DISTANCE, BEARING, EFFORT, TERMINATION = (REWARD_TERMS.index(n) for n in (
+    "procrustes", "distance", "bearing", "effort", "termination"))  # fmt: skip
+REWARD_RECORD = np.dtype([(name, "f8") for name in REWARD_TERMS] + [("team", "?")])
+"""The named bundle the compiled step reads: the weights (by name) and the team flag."""
+
+
+def reward_record(weights: RewardWeights, team: bool = False) -> np.ndarray:
+    """A read-only one-element :data:`REWARD_RECORD` of ``weights`` and ``team``."""
+    record = np.zeros(1, dtype=REWARD_RECORD)
+    record[0] = (*astuple(weights), team)
+    record.setflags(write=False)
+    return record
+
+
 BROKEN_DISTANCE_WHEN_OFF = 10.0
 """D of the termination penalty when the scenario has no formation_broken_distance, m."""
 
@@ -66,9 +81,8 @@ def compute(
     distance_error = np.asarray(distance_error, float)
     terms, rewards = np.empty((*distance_error.shape, 5)), np.empty(distance_error.shape)
     terms_kernel(
-        weights.procrustes, weights.distance, weights.bearing, weights.effort,
-        np.asarray(procrustes, float), distance_error, np.asarray(bearing_error, float),
-        np.asarray(actions, float), penalty, team, terms, rewards,
+        reward_record(weights, team), np.asarray(procrustes, float), distance_error,
+        np.asarray(bearing_error, float), np.asarray(actions, float), penalty, terms, rewards,
     )  # fmt: skip
     return RewardTerms(terms), rewards
 
@@ -94,20 +108,22 @@ class RewardTerms(Mapping):
 
 
 @njit(cache=True)
-def terms_kernel(w_p, w_l, w_psi, w_u, procrustes, distance_error, bearing_error, actions, penalty,
-                 team, terms, rewards):  # fmt: skip
-    """Fills ``terms`` (B, F, 5), the terms in REWARD_TERMS order, and ``rewards`` (B, F)
-    (compiled; also called inside outcome.step_outcome)."""
+def terms_kernel(reward, procrustes, distance_error, bearing_error, actions, penalty, terms,
+                 rewards):  # fmt: skip
+    """Fills ``terms`` (B, F, 5), the built-in terms in REWARD_TERMS order, and ``rewards``
+    (B, F), their sum (compiled; also called inside outcome.step_outcome). ``reward`` is a
+    :data:`REWARD_RECORD`."""
+    w = reward[0]
     batch, followers = distance_error.shape
     for b in range(batch):
         for f in range(followers):
             t = terms[b, f]
-            t[0] = -w_p * procrustes[b]
-            t[1] = -w_l * abs(distance_error[b, f])
-            t[2] = -w_psi * abs(bearing_error[b, f])
-            t[3] = -w_u * (actions[b, f, 0] ** 2 + actions[b, f, 1] ** 2)
-            t[4] = -penalty[b]
+            t[PROCRUSTES] = -w.procrustes * procrustes[b]
+            t[DISTANCE] = -w.distance * abs(distance_error[b, f])
+            t[BEARING] = -w.bearing * abs(bearing_error[b, f])
+            t[EFFORT] = -w.effort * (actions[b, f, 0] ** 2 + actions[b, f, 1] ** 2)
+            t[TERMINATION] = -penalty[b]
             rewards[b, f] = t[0] + t[1] + t[2] + t[3] + t[4]
-        if team:
+        if w.team:
             mean = rewards[b].mean()
             rewards[b, :] = mean

@@ -8,10 +8,11 @@ formations through all physics substeps of the control step.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-from formation_env import geometry, outcome
+from formation_env import geometry, geometry_compiled
 from formation_env.dynamics import kernel
 from formation_env.dynamics.quantities import (
     Kinematics,
@@ -21,6 +22,30 @@ from formation_env.dynamics.quantities import (
 )
 from formation_env.params import INERTIA, MASS, WHEEL_INERTIA, pack
 from formation_env.scenario import Scenario
+
+
+class SimArrays(NamedTuple):
+    """What the compiled measurement and step outcome read of a :class:`BatchSim`: read-only
+    views of its live arrays (they follow every step and reset), one bundle instead of a dozen
+    positional arguments. Shapes: B formations, R robots."""
+
+    plant: int  # kernel.KINEMATIC, RIGID or SLIP
+    state: np.ndarray  # (B, R, kernel.STATE_WIDTH) full plant states, the first n used
+    last_action: np.ndarray  # (B, R, 2) the last actions after clipping
+    applied_torque: np.ndarray  # (B, R, 2) N·m, mean over the last control step
+    mu: np.ndarray  # (B, R) friction coefficient under each robot
+    params: np.ndarray  # (B, R, NUM_PARAMS) packed robot parameters
+    parents: np.ndarray  # (R,) direct leader of each robot, −1 for the leader
+    desired_distance: np.ndarray  # (F,) l_d, m
+    desired_bearing: np.ndarray  # (F,) ψ_d, rad
+    diverged: np.ndarray  # (B,) bool
+    steps: np.ndarray  # (B,) int64 control steps since each formation's reset
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.setflags(write=False)
+    return view
 
 
 class BatchSim:
@@ -91,6 +116,16 @@ class BatchSim:
             fixed.setflags(write=False)  # shared by every FormationView
         self.rng = np.random.default_rng(seed)
         self.reset()
+        self._arrays = SimArrays(
+            self._plant_code,
+            *(_read_only(a) for a in (self._full_state, self.last_action, self.applied_torque)),
+            *(_read_only(a) for a in (self.mu, self.params)),
+            self._parents,
+            self._desired_distance,
+            self._desired_bearing,
+            _read_only(self.diverged),
+            _read_only(self.steps),
+        )
 
     # --- configuration --------------------------------------------------------------------
     def _parse_action_types(self, action_types: str | Sequence[str] | None) -> np.ndarray:
@@ -125,6 +160,47 @@ class BatchSim:
     def state(self) -> np.ndarray:
         """(B, R, n) view of the plant states."""
         return self._full_state[..., : self._size]
+
+    # --- the public read surface (faces, laws and the compiled calls read only these) -------
+    @property
+    def arrays(self) -> SimArrays:
+        """The bundle of live read-only arrays the compiled measurement reads."""
+        return self._arrays
+
+    @property
+    def plant_code(self) -> int:
+        """The plant's code in the compiled kernel (kernel.KINEMATIC, RIGID or SLIP)."""
+        return self._plant_code
+
+    @property
+    def full_state(self) -> np.ndarray:
+        """(B, R, kernel.STATE_WIDTH) read-only: the plant states padded to the kernel's width."""
+        return self._arrays.state
+
+    @property
+    def parents(self) -> np.ndarray:
+        """(R,) read-only: the direct leader of each robot, −1 for the leader."""
+        return self._parents
+
+    @property
+    def desired_distance(self) -> np.ndarray:
+        """(F,) read-only: l_d of every follower, m."""
+        return self._desired_distance
+
+    @property
+    def desired_bearing(self) -> np.ndarray:
+        """(F,) read-only: ψ_d of every follower, rad."""
+        return self._desired_bearing
+
+    @property
+    def integrals(self) -> np.ndarray:
+        """(B, R, 2) read-only: the inner wheel-speed PI loop's integrators."""
+        return _read_only(self._integrals)
+
+    @property
+    def action_bounds(self) -> np.ndarray:
+        """(R, 2): each robot's action bound (τ_max, τ_max) N·m or (v_max m/s, ω_max rad/s)."""
+        return self._action_bounds.copy()
 
     # --- reset ----------------------------------------------------------------------------
     def reset(
@@ -313,9 +389,9 @@ class BatchSim:
 
     def shape_distortion(self) -> np.ndarray:
         """(B,) size-and-shape Procrustes distance d_P between actual and desired formation, m
-        (compiled: :func:`formation_env.outcome.procrustes`)."""
+        (compiled: :func:`formation_env.geometry_compiled.procrustes`)."""
         heading = np.ascontiguousarray(self.state[..., 2])
-        return outcome.procrustes(
+        return geometry_compiled.procrustes(
             self.look_ahead_points(), heading, self._parents, self._desired_distance,
             self._desired_bearing,
         )  # fmt: skip

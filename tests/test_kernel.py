@@ -52,7 +52,7 @@ def test_kernel_equals_python_rk4(plant, mode, batch, rng):
     scale = [8.0, 8.0] if mode == "torque" else [2.0, 1.5]
     for _ in range(3):
         actions = rng.uniform(-1, 1, size=(batch, 3, 2)) * scale
-        before, integrals = sim.state.copy(), sim._integrals.copy()
+        before, integrals = sim.state.copy(), sim.integrals.copy()
         sim.step(actions)
         for b in range(0, batch, 23):
             for r in range(3):
@@ -60,7 +60,7 @@ def test_kernel_equals_python_rk4(plant, mode, batch, rng):
                     plant, before[b, r], actions[b, r], mode, integrals[b, r], scenario, 0.3
                 )
                 np.testing.assert_allclose(sim.state[b, r], expected, rtol=1e-11, atol=1e-11)
-                np.testing.assert_allclose(sim._integrals[b, r], integral, rtol=1e-11, atol=1e-13)
+                np.testing.assert_allclose(sim.integrals[b, r], integral, rtol=1e-11, atol=1e-13)
 
 
 PARALLEL_AFTER_SERIAL = """

@@ -29,7 +29,7 @@ def _sim(name, plant, action_type, seed=3, steps=40):
         scenario = scenario.replace(plant=plant)
     sim = BatchSim(scenario, batch_size=5, seed=seed, action_types=action_type)
     rng = np.random.default_rng(seed)
-    scale = 0.5 * sim._action_bounds
+    scale = 0.5 * sim.action_bounds
     for _ in range(steps):
         sim.step(scale * rng.uniform(-1, 1, (5, sim.num_robots, 2)))
     return sim
@@ -65,7 +65,7 @@ def test_view_equals_the_numpy_quantities(name, plant, action_type):
     point, velocity, acceleration = look_ahead_motion(
         sim.state, derivative, plant, sim.scenario.robot, command
     )
-    distance, bearing, gamma = formation_l_psi_gamma(point, sim.state[..., 2], sim._parents)
+    distance, bearing, gamma = formation_l_psi_gamma(point, sim.state[..., 2], sim.parents)
     expected = {
         "position": motion.position, "heading": motion.heading, "velocity": motion.velocity,
         "turn_rate": motion.turn_rate, "forward_speed": motion.forward_speed,
@@ -148,7 +148,7 @@ def test_the_envs_one_call_observations_equal_the_view_route(name, plant, action
     """The env's fused call (float32, finite, learners only) gives bit-identical observations
     to follower_observations → select learners → finite_observations."""
     from formation_env.episode import OBSERVATION_LIMIT, finite_observations
-    from formation_env.measure import learner_observations
+    from formation_env.measure import learner_observations, observation_options
 
     sim = _sim(name, plant, action_type)
     view = formation_view(sim)
@@ -159,11 +159,8 @@ def test_the_envs_one_call_observations_equal_the_view_route(name, plant, action
     motion[1, learners[0] + 1, 8] = 1e9
     view = dataclasses.replace(view, motion=motion)
     fused = np.empty((5, 2, len(observation_fields(True, True))), dtype=np.float32)
-    learner_observations(
-        view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
-        sim._plant_code, robot.com_offset, robot.wheel_radius, robot.half_axle,
-        sim.scenario.traction.velocity_epsilon, True, True, learners, OBSERVATION_LIMIT, fused,
-    )  # fmt: skip
+    options = observation_options(robot, sim.scenario.traction, True, True, OBSERVATION_LIMIT)
+    learner_observations(sim.arrays, view.motion, view.errors, options, learners, fused)
     route = finite_observations(follower_observations(view, True, True)[:, learners])
     assert fused.dtype == np.float32 and np.abs(fused).max() == OBSERVATION_LIMIT
     np.testing.assert_array_equal(fused, route)

@@ -6,15 +6,17 @@ import pytest
 
 from formation_env import reward
 from formation_env.geometry import desired_formation, procrustes_distance, wrap_angle
+from formation_env.geometry_compiled import procrustes
 from formation_env.measure import HEADING, LOOK_AHEAD, MOTION_CHANNELS, POSITION
 from formation_env.outcome import (
     COLLISION,
     DIVERGED,
+    EPISODE_LIMITS,
     FORMATION_BROKEN,
     outputs,
-    procrustes,
     step_outcome,
 )
+from formation_env.sim import SimArrays
 
 
 @pytest.mark.parametrize("parents", [(-1, 0, 0), (-1, 0, 1, 2), (-1, 2, 0, 1, 1)])
@@ -45,19 +47,22 @@ def _outcome(point, position, broken=np.inf, radius=0.4, diverged=None):
     diverged = np.zeros(batch, bool) if diverged is None else diverged
     steps = np.full(batch, 30)
     actions = rng.uniform(-1, 1, (batch, 1, 2))
-    weights = np.array([1.0, 0.5, 0.5, 0.01, 1.0])
     learners = np.array([1], dtype=np.int64)
     motion = np.zeros((batch, 3, MOTION_CHANNELS))
     motion[..., LOOK_AHEAD : LOOK_AHEAD + 2] = point
     motion[..., POSITION : POSITION + 2] = position
     motion[..., HEADING] = heading
     errors = np.stack([distance, bearing, np.zeros_like(bearing)], axis=-1)
-    result = outputs(batch, 1, 0)[1:]
+    zeros = np.zeros((batch, 3, 2))
+    sim = SimArrays(2, zeros, zeros, zeros, zeros[..., 0], zeros, parents, l_d, psi_d, diverged,
+                    steps)  # fmt: skip
+    limits = np.array([(radius, broken, 7.0, 100)], dtype=EPISODE_LIMITS)
+    out = outputs(batch, 1, 0)
     step_outcome(
-        motion, errors, parents, l_d, psi_d, learners, radius, broken, diverged, steps, 100,
-        actions, weights, 7.0, False, *result,
+        sim, motion, errors, learners, actions, limits,
+        reward.reward_record(reward.RewardWeights()), out,
     )  # fmt: skip
-    return (heading, distance, bearing, actions), result
+    return (heading, distance, bearing, actions), out[1:]
 
 
 def test_errors_collisions_terminations_and_rewards():

@@ -197,10 +197,10 @@ def test_write_video_rejects_unknown_suffix_and_no_frames(tmp_path):
 
 
 def test_render_command_writes_a_short_gif(tmp_path):
-    from formation_env import render_cli
+    from train import render_command
 
     parser = argparse.ArgumentParser(prog="formation")
-    render_cli.add_parser(parser.add_subparsers(dest="command", required=True))
+    render_command.add_parser(parser.add_subparsers(dest="command", required=True))
     out = tmp_path / "b2.gif"
     args = parser.parse_args(
         ["render", "paper_b_mu07", "--policy", "lpsi_io", "--out", str(out), "--seconds", "1",

@@ -169,7 +169,7 @@ def test_learned_policy_sees_the_environments_observation():
 
 
 def test_cli_train_then_evaluate(tmp_path, capsys):
-    from formation_env.cli import main
+    from train.command import main
 
     EASY.save(tmp_path / "easy.yaml")
     config = {

@@ -1,4 +1,4 @@
-"""``formation train`` and ``formation evaluate`` (registered by formation_env.cli)."""
+"""``formation train`` and ``formation evaluate`` (registered by train.command)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""The ``formation`` command line. Sub-commands import what they need lazily, so the core stays
-free of controllers at import time."""
+"""The ``formation`` command line. It sits above everything it calls (the core, the baselines,
+the agents and training), so it lives in the top layer; sub-commands import what they need
+lazily, so ``formation --help`` loads nothing heavy."""
 
 from __future__ import annotations
 
@@ -53,9 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     rep.set_defaults(func=_reproduce)
     sub.add_parser("scenarios", help="list the scenario presets").set_defaults(func=_scenarios)
     sub.add_parser("baselines", help="list the baseline policies").set_defaults(func=_baselines)
-    from formation_env import render_cli  # cheap: loads nothing heavy until the command runs
+    from train import render_command  # cheap: loads nothing heavy until the command runs
 
-    render_cli.add_parser(sub)
+    render_command.add_parser(sub)
     from train import cli as train_cli  # its commands need the `train` extra only when run
 
     train_cli.add_parsers(sub)
