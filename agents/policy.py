@@ -10,6 +10,7 @@ and actuation delay are properties of the environment, not of the policy: they a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,7 +18,9 @@ import numpy as np
 
 import baselines
 from baselines.base import Policy
+from formation_env import hooks
 from formation_env.episode import action_scale, finite_observations
+from formation_env.hooks import ObservationTerm
 from formation_env.observe import FormationView, follower_observations
 from formation_env.scenario import PLANTS
 
@@ -57,9 +60,20 @@ class LearnedPolicy(Policy):
         metadata: dict[str, Any],
         normalization: Normalization | None = None,
         deterministic: bool = True,
+        extra_observations: Sequence[ObservationTerm] = (),
     ) -> None:
         """``metadata``: the environment options the model was trained with (``action_type``,
-        ``slip_signals``, ``mu_estimate``, ``residual``), as written by ``train``."""
+        ``slip_signals``, ``mu_estimate``, ``residual``), as written by ``train``.
+        ``extra_observations``: the numpy ``ObservationTerm`` hooks the model was trained with
+        (functions are not saved with a model; a compiled term needs the simulator and is
+        refused here)."""
+        compiled = [t.name for t in extra_observations if t.compiled]
+        if compiled:
+            raise ValueError(
+                f"LearnedPolicy: compiled observation terms {compiled} read the simulator, not "
+                "the view; pass a numpy twin of each"
+            )
+        self.extra_observations = tuple(extra_observations)
         self.model = model
         self.metadata = dict(metadata)
         self.normalization = normalization
@@ -91,7 +105,12 @@ class LearnedPolicy(Policy):
                 base_action = self.residual.act(view)
             residual_action = base_action / self._scale(view)
         slip, mu = bool(self.metadata.get("slip_signals")), bool(self.metadata.get("mu_estimate"))
-        observations = finite_observations(follower_observations(view, slip, mu, residual_action))
+        observations = follower_observations(view, slip, mu, residual_action)
+        if self.extra_observations:
+            shape = view.distance.shape
+            blocks = hooks.evaluate(self.extra_observations, view, shape)
+            observations = np.concatenate([observations, *blocks], axis=-1)
+        observations = finite_observations(observations)
         flat = observations.reshape(-1, observations.shape[-1])
         if self.normalization is not None:
             flat = self.normalization.apply(flat)

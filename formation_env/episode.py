@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from formation_env import measure, outcome
+from formation_env import hooks, measure, observation_spec, outcome
 from formation_env import reward as reward_module
 from formation_env.measure import finite
 from formation_env.observe import (
@@ -25,7 +25,6 @@ from formation_env.observe import (
     measured_view,
     measurement_buffers,
 )
-from formation_env.observe import observation_fields as _fields
 from formation_env.scenario import Scenario
 from formation_env.sim import BatchSim
 
@@ -67,6 +66,10 @@ class EnvConfig:
     action_delay: int = 0
     """Actuation delay: the learners' commands reach the plant this many control steps late
     (the delay line starts filled with the first command of the episode)."""
+    extra_observations: tuple[hooks.ObservationTerm, ...] = ()
+    """The user's observation entries, appended after the built-in ones (formation_env.hooks)."""
+    extra_rewards: tuple[hooks.RewardTerm, ...] = ()
+    """The user's reward terms, added to each follower's reward (formation_env.hooks)."""
 
     def __post_init__(self) -> None:
         if self.action_type is not None and self.action_type not in ACTION_TYPES:
@@ -83,6 +86,13 @@ class EnvConfig:
             raise ValueError(
                 f"EnvConfig.residual_scale = {self.residual_scale!r} is outside (0, 1]"
             )
+        for name in ("extra_observations", "extra_rewards"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+        hooks.check_terms(
+            self.extra_observations,
+            self.extra_rewards,
+            observation_spec.names(True, True, True) + reward_module.REWARD_TERMS,
+        )
         for name in ("observation_delay", "action_delay"):
             value = getattr(self, name)
             if not (isinstance(value, int) and 0 <= value <= 1000):
@@ -92,13 +102,19 @@ class EnvConfig:
 CONFIG_FIELDS = tuple(f.name for f in fields(EnvConfig))
 
 
+class UnknownOptionError(TypeError, ValueError):
+    """An unknown keyword argument of an env constructor: a ``TypeError`` as Python raises for
+    an unexpected keyword (libraries such as TorchRL probe optional arguments and catch it),
+    and a ``ValueError`` as for every other bad option."""
+
+
 def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """Keyword overrides → (scenario fields, EnvConfig fields); unknown names raise listing
     the valid ones."""
     scenario_fields = {f.name for f in fields(Scenario)}
     unknown = sorted(set(overrides) - scenario_fields - set(CONFIG_FIELDS))
     if unknown:
-        raise ValueError(
+        raise UnknownOptionError(
             f"unknown option(s) {unknown}; valid scenario fields: {sorted(scenario_fields)}; "
             f"valid env options: {sorted(CONFIG_FIELDS)}"
         )
@@ -151,13 +167,13 @@ def follower_infos(info: dict[str, Any], formation: int = 0) -> list[dict[str, A
     bearing = info["bearing_error"][formation].tolist()
     procrustes, time = float(info["procrustes"][formation]), float(info["time"][formation])
     reason = info["termination"][formation]
-    names = reward_module.REWARD_TERMS
+    names = info["reward_terms"].names
     return [
         {
             "procrustes": procrustes,
             "distance_error": e_l,
             "bearing_error": e_psi,
-            "reward_terms": dict(zip(names, row)),  # noqa: B905 (5 and 5; strict costs)
+            "reward_terms": dict(zip(names, row)),  # noqa: B905 (K and K; strict costs)
             "termination": reason,
             "time": time,
         }
@@ -224,11 +240,15 @@ class FormationEpisodes:
         )
         robot = scenario.robot
         self.action_scale = action_scale(robot, self.action_type)
-        self.fields = _fields(
-            self.config.slip_signals, self.config.mu_estimate, self.residual is not None
-        )
+        config = self.config
+        self.fields = observation_spec.fields(
+            config.slip_signals, config.mu_estimate, self.residual is not None,
+            [f for term in config.extra_observations for f in term.fields()],
+        )  # fmt: skip
         self.observation_size = len(self.fields)
-        self._base_size = len(_fields(self.config.slip_signals, self.config.mu_estimate))
+        self._base_size = len(observation_spec.fields(config.slip_signals, config.mu_estimate))
+        self.reward_names = reward_module.REWARD_TERMS + tuple(t.name for t in config.extra_rewards)
+        self._fused, self._extra = self._fuse_compiled_terms(batch_size, scenario.num_followers)
         delay = self.config.observation_delay
         self._history = np.zeros(  # the observation delay line (none without a delay)
             (delay + 1, batch_size, self.num_followers, len(self.fields)) if delay else (0,),
@@ -248,9 +268,80 @@ class FormationEpisodes:
         )  # fmt: skip
         self._limits = outcome.episode_limits(scenario)
         self._reward = reward_module.reward_record(self.config.reward, self.config.team_reward)
+        self._built = True
+
+    _FIXED = frozenset(
+        {"scenario", "config", "batch_size", "learners", "num_followers", "action_type",
+         "action_scale", "fields", "observation_size", "reward_names", "sim", "leader",
+         "teammates", "residual"}
+    )  # fmt: skip
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        """What the compiled step was built from cannot change afterwards: say so instead of
+        silently running the old constants."""
+        if name in self._FIXED and self.__dict__.get("_built"):
+            raise AttributeError(
+                f"FormationEpisodes.{name} is fixed when the environment is built (the compiled "
+                f"step's constants follow from it); build a new environment with {name}=... "
+                "instead"
+            )
+        super().__setattr__(name, value)
+
+    def _fuse_compiled_terms(self, batch: int, followers: int) -> tuple[Any, tuple]:
+        """The fused compiled step when a compiled hook is given (else None) and the output
+        buffers of the compiled hooks ((B, F, k) observation entries, (B, F) reward)."""
+        config = self.config
+        compiled_obs = [t for t in config.extra_observations if t.compiled]
+        compiled_rew = [t for t in config.extra_rewards if t.compiled]
+        if len(compiled_obs) > 1 or len(compiled_rew) > 1:
+            raise ValueError(
+                "EnvConfig: at most one compiled ObservationTerm and one compiled RewardTerm "
+                "(one compiled function may fill several entries)"
+            )
+        size = compiled_obs[0].size if compiled_obs else 0
+        extra = (
+            np.zeros((batch, followers, size)),
+            np.zeros((batch, followers if compiled_rew else 0)),
+        )
+        if not (compiled_obs or compiled_rew):
+            return None, extra
+        fused = hooks.fused_step(
+            compiled_obs[0].function if compiled_obs else None,
+            compiled_rew[0].function if compiled_rew else None,
+        )
+        return fused, extra
 
     # --- observations ---------------------------------------------------------------------
-    def _measure(self) -> np.ndarray:
+    def _extra_observations(self, computed: bool) -> np.ndarray:
+        """(B, F, k) the user's observation entries on the current view, in their order
+        (``computed``: the compiled term's buffer is already filled for this view)."""
+        view, blocks = self.view, []
+        for term in self.config.extra_observations:
+            if term.compiled:
+                if not computed:
+                    term.function(self.sim.arrays, view.motion, view.errors, self._extra[0])
+                blocks.append(self._extra[0])
+            else:
+                blocks += hooks.evaluate([term], view, view.distance.shape)
+        return np.concatenate(blocks, axis=-1)
+
+    def _extra_rewards(self, terms: np.ndarray, rewards: np.ndarray, computed: bool):
+        """The built-in terms (B, F_learn, 5) and rewards with the user's terms added."""
+        view, columns = self.view, []
+        for term in self.config.extra_rewards:
+            if term.compiled:
+                if not computed:
+                    term.function(self.sim.arrays, view.motion, view.errors, self._extra[1])
+                columns.append(self._extra[1])
+            else:
+                columns += hooks.evaluate([term], view, view.distance.shape)
+        extra = np.stack(columns, axis=-1)[:, self.learners]
+        total = extra.sum(axis=-1)
+        if self.config.team_reward:
+            total = np.broadcast_to(total.mean(axis=1, keepdims=True), total.shape)
+        return np.concatenate([terms, extra], axis=-1), rewards + total
+
+    def _measure(self, computed: bool = False) -> np.ndarray:
         config = self.config
         residual_action = None
         if self.residual is not None:  # the baseline acts once per view; its action is observed
@@ -259,7 +350,10 @@ class FormationEpisodes:
             residual_action = base_action / self.action_scale
         obs = follower_observations(
             self.view, config.slip_signals, config.mu_estimate, residual_action
-        )[:, self.learners]
+        )
+        if config.extra_observations:
+            obs = np.concatenate([obs, self._extra_observations(computed)], axis=-1)
+        obs = obs[:, self.learners]
         if self.config.observation_noise > 0:
             obs = obs + self._noise.normal(0.0, self.config.observation_noise, obs.shape)
         return finite_observations(obs)
@@ -350,13 +444,22 @@ class FormationEpisodes:
         motion, errors = measurement_buffers(sim)
         fast = self.residual is None and config.observation_noise == 0
         out = outcome.outputs(self.batch_size, self.num_followers, self._base_size if fast else 0)
-        outcome.observe_and_score(
-            sim.arrays, motion, errors, self._observation_options, fast, self.learners, actions,
-            self._limits, self._reward, out,
-        )  # fmt: skip
+        bundles = (self._observation_options, fast, self.learners, actions, self._limits)
+        if self._fused is None:
+            outcome.observe_and_score(sim.arrays, motion, errors, *bundles, self._reward, out)
+        else:
+            self._fused(sim.arrays, motion, errors, *bundles, self._reward, out, self._extra)
         observations, procrustes, distance_error, bearing_error, code, terms, rewards = out
         self.view = measured_view(sim, motion, errors)
-        observations = self._push(observations if fast else self._measure())
+        fused = self._fused is not None
+        if not fast:
+            observations = self._measure(computed=fused)
+        elif config.extra_observations:
+            extra = self._extra_observations(computed=fused)[:, self.learners]
+            observations = np.concatenate([observations, finite_observations(extra)], axis=-1)
+        observations = self._push(observations)
+        if config.extra_rewards:
+            terms, rewards = self._extra_rewards(terms, rewards, computed=fused)
         codes = code.tolist()
         termination: list[str | None] = [None] * self.batch_size
         if any(codes):
@@ -365,7 +468,7 @@ class FormationEpisodes:
             "procrustes": procrustes,
             "distance_error": distance_error,
             "bearing_error": bearing_error,
-            "reward_terms": reward_module.RewardTerms(terms),
+            "reward_terms": reward_module.RewardTerms(terms, self.reward_names),
             "termination": termination,
             "time": sim.time,
         }

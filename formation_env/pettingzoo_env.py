@@ -91,11 +91,24 @@ class FormationParallelEnv(ParallelEnv):
 
     ## Arguments
     ``parallel_env(scenario="paper_b_mu03", render_mode=None, **overrides)``: a preset name, a
-    .yaml/.json file or a ``Scenario``; overrides are Scenario fields (e.g. ``episode_length``)
-    or ``EnvConfig`` fields (``action_type``, ``reward``, ``team_reward``, ``slip_signals``,
-    ``mu_estimate``, ``observation_noise``, ``observation_delay``, ``leader_policy``), or
-    ``max_cycles`` (the episode length in steps, PettingZoo's name). Unknown names raise
-    ``ValueError`` listing the valid ones.
+    .yaml/.json file or a ``Scenario``; overrides are Scenario fields (e.g. ``episode_length``,
+    ``formation_broken_distance``, ``sim``), ``max_cycles`` (the episode length in steps,
+    PettingZoo's name) or ``EnvConfig`` fields (formation_env.episode.EnvConfig):
+
+    - ``action_type``: "torque" or "unicycle" (default: "torque", "unicycle" if kinematic);
+    - ``reward``: ``RewardWeights`` (or a dict of its fields); ``team_reward``: bool;
+    - ``slip_signals``, ``mu_estimate``: bool, the optional observation blocks;
+    - ``observation_noise`` (std, ≥ 0), ``observation_delay`` (control steps, 0–1000);
+    - ``action_delay``: control steps (0–1000) before the learners' commands act;
+    - ``leader_policy``: a leader baseline's name (default: the scenario's);
+    - ``residual``: a follower baseline's name, the learner's action is added to its action;
+      ``residual_scale`` in (0, 1] scales the learner's part;
+    - ``extra_observations``, ``extra_rewards``: the user's ``ObservationTerm`` and
+      ``RewardTerm`` hooks (formation_env.hooks).
+
+    Unknown names raise ``UnknownOptionError`` (a ``TypeError`` and a ``ValueError``) listing
+    the valid ones. The options are fixed at construction: setting ``env.episodes.config``
+    (or ``set_attr`` on the VecEnv) raises ``AttributeError``; build a new env instead.
 
     ## Version History
     - v0: initial version.

@@ -88,23 +88,25 @@ def compute(
 
 
 class RewardTerms(Mapping):
-    """Read-only mapping term name → (B, F) array over ONE (B, F, 5) array (``array``, the
-    terms in REWARD_TERMS order), so that building it costs nothing per step."""
+    """Read-only mapping term name → (B, F) array over ONE (B, F, K) array (``array``, the
+    terms in ``names`` order: REWARD_TERMS, then the user's extra terms), so that building it
+    costs nothing per step."""
 
-    def __init__(self, array: np.ndarray) -> None:
+    def __init__(self, array: np.ndarray, names: tuple[str, ...] = REWARD_TERMS) -> None:
         self.array = array
+        self.names = names
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
-            return self.array[..., REWARD_TERMS.index(name)]
+            return self.array[..., self.names.index(name)]
         except ValueError:
             raise KeyError(name) from None
 
     def __iter__(self) -> Iterator[str]:
-        return iter(REWARD_TERMS)
+        return iter(self.names)
 
     def __len__(self) -> int:
-        return len(REWARD_TERMS)
+        return len(self.names)
 
 
 @njit(cache=True)

@@ -45,8 +45,14 @@ class FollowerEnv(gym.Env):
     collision or on divergence (``info["termination"]``).
 
     ## Arguments
-    ``scenario`` (preset name, file or Scenario), ``follower``, ``teammates``, ``render_mode``,
-    and the overrides of ``parallel_env`` (Scenario fields and EnvConfig fields).
+    ``scenario`` (preset name, file or Scenario), ``follower`` (index into the followers),
+    ``teammates`` (the other followers' baseline), ``render_mode``, and the overrides of
+    ``parallel_env``: Scenario fields and the EnvConfig fields ``action_type``, ``reward``,
+    ``team_reward``, ``slip_signals``, ``mu_estimate``, ``observation_noise``,
+    ``observation_delay``, ``action_delay``, ``leader_policy``, ``residual``,
+    ``residual_scale``, ``extra_observations``, ``extra_rewards`` (see
+    :class:`formation_env.pettingzoo_env.FormationParallelEnv`). Unknown names raise
+    ``UnknownOptionError`` (a ``TypeError`` and a ``ValueError``).
 
     ## Version History
     - v0: initial version.

@@ -98,3 +98,23 @@ def test_every_face_sizes_its_space_from_the_spec(options):
     assert FollowerEnv("paper_b_mu07", **options).observation_space.shape == (n,)
     venv = make_vec_env("paper_b_mu07", num_formations=2, **options)
     assert venv.observation_space.shape == (n,)
+
+
+def test_every_env_option_is_documented_on_both_faces():
+    from dataclasses import fields
+
+    from formation_env.episode import EnvConfig
+
+    for face in (FormationParallelEnv, FollowerEnv):
+        arguments = face.__doc__.split("## Arguments")[1].split("## Version History")[0]
+        missing = [f.name for f in fields(EnvConfig) if f"``{f.name}``" not in arguments]
+        assert not missing, (face.__name__, missing)
+
+
+def test_unknown_options_raise_type_error_as_python_does():
+    from formation_env import parallel_env
+
+    with pytest.raises(TypeError, match="frameskip"):
+        parallel_env("paper_b_mu07", frameskip=4)
+    with pytest.raises(TypeError, match="frameskip"):
+        FollowerEnv("paper_b_mu07", frameskip=4)

@@ -107,7 +107,10 @@ def test_attributes_and_methods():
     venv = make_vec_env("paper_b_mu07", num_formations=2, **FAST)
     assert venv.get_attr("num_followers") == [2] * 4
     assert venv.get_attr("render_mode", indices=[0]) == [None]
-    venv.set_attr("observation_size", 16)
+    venv.set_attr("tag", "run-1")  # a free attribute of the shared episodes object
+    assert venv.get_attr("tag", indices=[1]) == ["run-1"]
+    with pytest.raises(AttributeError, match="fixed when the environment is built"):
+        venv.set_attr("observation_size", 16)  # the compiled step's size: would be a silent no-op
     assert venv.env_method("check_actions", np.zeros((2, 2, 2)), indices=0)[0].shape == (2, 2, 2)
     assert venv.env_is_wrapped(object) == [False] * 4
     with pytest.raises(ValueError, match="actions shape"):

@@ -1,0 +1,100 @@
+"""What a user's observation entry and reward term cost a step (formation_env.hooks).
+
+Usage: python benchmarks/hooks.py [--repeats 5]
+
+The same entry (own forward speed and turn rate) and term (−0.1 |φ̇|) three ways: absent (the
+compiled default), as numpy functions of the FormationView, and as numba functions fused into
+the env's compiled step. Slip plant, leader + 2 followers, control 20 ms; the PettingZoo
+parallel env (batch 1) and the SB3 VecEnv at 1024 formations. Medians of --repeats runs, in
+microseconds per env step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+from numba import njit
+
+from formation_env import make_vec_env, parallel_env
+from formation_env.hooks import ObservationTerm, RewardTerm
+from formation_env.measure import FORWARD_SPEED, TURN_RATE
+
+FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}, "formation_broken_distance": None}
+
+
+def motion_numpy(view):
+    return np.stack([view.forward_speed[:, 1:], view.turn_rate[:, 1:]], axis=-1)
+
+
+def spin_numpy(view):
+    return -0.1 * np.abs(view.turn_rate[:, 1:])
+
+
+@njit
+def motion_compiled(sim, motion, errors, out):
+    for b in range(motion.shape[0]):
+        for f in range(out.shape[1]):
+            out[b, f, 0] = motion[b, f + 1, FORWARD_SPEED]
+            out[b, f, 1] = motion[b, f + 1, TURN_RATE]
+
+
+@njit
+def spin_compiled(sim, motion, errors, out):
+    for b in range(motion.shape[0]):
+        for f in range(out.shape[1]):
+            out[b, f] = -0.1 * abs(motion[b, f + 1, TURN_RATE])
+
+
+VARIANTS = {
+    "compiled default (no hook)": {},
+    "numpy hooks": {
+        "extra_observations": (ObservationTerm("motion", motion_numpy, 2),),
+        "extra_rewards": (RewardTerm("spin", spin_numpy),),
+    },
+    "fused numba hooks": {
+        "extra_observations": (ObservationTerm("motion", motion_compiled, 2, compiled=True),),
+        "extra_rewards": (RewardTerm("spin", spin_compiled, compiled=True),),
+    },
+}
+
+
+def _parallel(options: dict, steps: int) -> float:
+    env = parallel_env("paper_b_mu07", **FAST, **options)
+    env.reset(seed=0)
+    actions = {a: np.array([0.1, 0.1]) for a in env.possible_agents}
+    env.step(actions)
+    start = time.perf_counter()
+    for _ in range(steps):
+        if not env.agents:
+            env.reset()
+        env.step(actions)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def _vec(options: dict, steps: int, formations: int = 1024) -> float:
+    venv = make_vec_env("paper_b_mu07", num_formations=formations, **FAST, **options)
+    venv.reset()
+    actions = np.full((venv.num_envs, 2), 0.1)
+    venv.step(actions)
+    start = time.perf_counter()
+    for _ in range(steps):
+        venv.step(actions)
+    return (time.perf_counter() - start) / steps * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    for name, options in VARIANTS.items():
+        _parallel(options, 10)  # compile outside the timing
+        single = statistics.median(_parallel(options, 2000) for _ in range(args.repeats))
+        batch = statistics.median(_vec(options, 20) for _ in range(args.repeats))
+        print(f"{name:28s} parallel_env {single:7.1f} us/step   VecEnv x1024 {batch:9.0f} us/step")
+
+
+if __name__ == "__main__":
+    main()
