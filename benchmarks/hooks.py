@@ -16,48 +16,17 @@ import statistics
 import time
 
 import numpy as np
-from numba import njit
+from env import _run  # benchmarks/env.py: the same timed loop
 
-from formation_env import make_vec_env, parallel_env
-from formation_env.hooks import ObservationTerm, RewardTerm
-from formation_env.measure import FORWARD_SPEED, TURN_RATE
+from formation_env import hook_examples, make_vec_env, parallel_env
 
 FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}, "formation_broken_distance": None}
 
 
-def motion_numpy(view):
-    return np.stack([view.forward_speed[:, 1:], view.turn_rate[:, 1:]], axis=-1)
-
-
-def spin_numpy(view):
-    return -0.1 * np.abs(view.turn_rate[:, 1:])
-
-
-@njit
-def motion_compiled(sim, motion, errors, out):
-    for b in range(motion.shape[0]):
-        for f in range(out.shape[1]):
-            out[b, f, 0] = motion[b, f + 1, FORWARD_SPEED]
-            out[b, f, 1] = motion[b, f + 1, TURN_RATE]
-
-
-@njit
-def spin_compiled(sim, motion, errors, out):
-    for b in range(motion.shape[0]):
-        for f in range(out.shape[1]):
-            out[b, f] = -0.1 * abs(motion[b, f + 1, TURN_RATE])
-
-
 VARIANTS = {
     "compiled default (no hook)": {},
-    "numpy hooks": {
-        "extra_observations": (ObservationTerm("motion", motion_numpy, 2),),
-        "extra_rewards": (RewardTerm("spin", spin_numpy),),
-    },
-    "fused numba hooks": {
-        "extra_observations": (ObservationTerm("motion", motion_compiled, 2, compiled=True),),
-        "extra_rewards": (RewardTerm("spin", spin_compiled, compiled=True),),
-    },
+    "numpy hooks": hook_examples.NUMPY,
+    "fused numba hooks": hook_examples.COMPILED,
 }
 
 
@@ -65,13 +34,7 @@ def _parallel(options: dict, steps: int) -> float:
     env = parallel_env("paper_b_mu07", **FAST, **options)
     env.reset(seed=0)
     actions = {a: np.array([0.1, 0.1]) for a in env.possible_agents}
-    env.step(actions)
-    start = time.perf_counter()
-    for _ in range(steps):
-        if not env.agents:
-            env.reset()
-        env.step(actions)
-    return (time.perf_counter() - start) / steps * 1e6
+    return _run(env, actions, steps) / steps * 1e6
 
 
 def _vec(options: dict, steps: int, formations: int = 1024) -> float:

@@ -315,26 +315,14 @@ class FormationEpisodes:
     def _extra_observations(self, computed: bool) -> np.ndarray:
         """(B, F, k) the user's observation entries on the current view, in their order
         (``computed``: the compiled term's buffer is already filled for this view)."""
-        view, blocks = self.view, []
-        for term in self.config.extra_observations:
-            if term.compiled:
-                if not computed:
-                    term.function(self.sim.arrays, view.motion, view.errors, self._extra[0])
-                blocks.append(self._extra[0])
-            else:
-                blocks += hooks.evaluate([term], view, view.distance.shape)
+        terms, buffer = self.config.extra_observations, self._extra[0]
+        blocks = hooks.on_view(terms, self.sim.arrays, self.view, buffer, computed)
         return np.concatenate(blocks, axis=-1)
 
     def _extra_rewards(self, terms: np.ndarray, rewards: np.ndarray, computed: bool):
         """The built-in terms (B, F_learn, 5) and rewards with the user's terms added."""
-        view, columns = self.view, []
-        for term in self.config.extra_rewards:
-            if term.compiled:
-                if not computed:
-                    term.function(self.sim.arrays, view.motion, view.errors, self._extra[1])
-                columns.append(self._extra[1])
-            else:
-                columns += hooks.evaluate([term], view, view.distance.shape)
+        extra_terms, buffer = self.config.extra_rewards, self._extra[1]
+        columns = hooks.on_view(extra_terms, self.sim.arrays, self.view, buffer, computed)
         extra = np.stack(columns, axis=-1)[:, self.learners]
         total = extra.sum(axis=-1)
         if self.config.team_reward:
@@ -373,10 +361,19 @@ class FormationEpisodes:
         return self._history[0].copy()
 
     # --- episode control ------------------------------------------------------------------
-    def reset(self, seed: int | None = None, mask: np.ndarray | None = None) -> np.ndarray:
+    def reset(
+        self,
+        seed: int | None = None,
+        mask: np.ndarray | None = None,
+        simulator_seed: int | None = None,
+    ) -> np.ndarray:
         """Reset all formations (or the masked ones); ``seed`` reseeds the scenario draws and
-        the observation noise (independent streams)."""
-        if seed is not None:
+        the observation noise (independent streams). ``simulator_seed`` instead seeds the
+        simulator's draws directly, as ``BatchSim(seed=simulator_seed)`` does (the evaluator's
+        episodes: train.evaluate)."""
+        if simulator_seed is not None:
+            self.sim.reset(seed=simulator_seed, mask=mask)
+        elif seed is not None:
             sim_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
             self.sim.reset(seed=int(sim_seed.generate_state(1)[0]), mask=mask)
             self._noise = np.random.default_rng(noise_seed)

@@ -122,6 +122,23 @@ def evaluate(terms: Sequence[Any], view: Any, shape: tuple[int, ...]) -> list[np
     return out
 
 
+def on_view(
+    terms: Sequence[Any], arrays: Any, view: Any, buffer: np.ndarray, computed: bool
+) -> list[np.ndarray]:
+    """Every term's output on ``view``, in order: a numpy term is called on the view, a
+    compiled one fills ``buffer`` (its output array) from the simulator's ``arrays`` and the
+    view's buffers — unless ``computed`` (the fused step already filled it for this view)."""
+    out = []
+    for term in terms:
+        if term.compiled:
+            if not computed:
+                term.function(arrays, view.motion, view.errors, buffer)
+            out.append(buffer)
+        else:
+            out += evaluate([term], view, view.distance.shape)
+    return out
+
+
 @njit(cache=True)
 def _nothing(sim, motion, errors, out):
     """The hook of a fused step without a compiled term of that kind."""

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-from numba import njit
 
 from formation_env import make_vec_env, parallel_env
+from formation_env.hook_examples import COMPILED, NUMPY, own_motion, spin, spin_compiled
 from formation_env.hooks import ObservationTerm, RewardTerm
-from formation_env.measure import FORWARD_SPEED, TURN_RATE
 
 FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
 
@@ -14,26 +13,6 @@ FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
 def speed_error(view):
     """(B, F, 1) own forward speed minus the leader's desired speed, m/s."""
     return (view.forward_speed[:, 1:] - view.leader_speed[:, None])[..., None]
-
-
-def spin(view):
-    """(B, F) −0.1 |φ̇|."""
-    return -0.1 * np.abs(view.turn_rate[:, 1:])
-
-
-@njit
-def own_speed_and_spin(sim, motion, errors, out):
-    for b in range(motion.shape[0]):
-        for f in range(out.shape[1]):
-            out[b, f, 0] = motion[b, f + 1, FORWARD_SPEED]
-            out[b, f, 1] = motion[b, f + 1, TURN_RATE]
-
-
-@njit
-def spin_compiled(sim, motion, errors, out):
-    for b in range(motion.shape[0]):
-        for f in range(out.shape[1]):
-            out[b, f] = -0.1 * abs(motion[b, f + 1, TURN_RATE])
 
 
 def _run(steps=30, **options):
@@ -76,24 +55,25 @@ def test_numpy_hooks_append_entries_and_add_reward_terms():
 
 
 def test_compiled_hooks_fuse_and_equal_their_numpy_twins():
-    def numpy_twin(view):
-        return np.stack([view.forward_speed[:, 1:], view.turn_rate[:, 1:]], axis=-1)
-
-    _, py = _run(
-        extra_observations=(ObservationTerm("motion", numpy_twin, size=2),),
-        extra_rewards=(RewardTerm("spin", spin),),
-    )
-    env, fused = _run(
-        extra_observations=(ObservationTerm("motion", own_speed_and_spin, 2, compiled=True),),
-        extra_rewards=(RewardTerm("spin", spin_compiled, compiled=True),),
-    )
+    _, py = _run(**NUMPY)
+    env, fused = _run(**COMPILED)
     assert env.episodes._fused is not None
-    assert [f.name for f in env.episodes.fields][-2:] == ["motion_0", "motion_1"]
+    assert [f.name for f in env.episodes.fields][-2:] == ["own_motion_0", "own_motion_1"]
     for (obs_p, rew_p, _), (obs_f, rew_f, _) in zip(py, fused, strict=True):
         for agent in env.possible_agents:
             np.testing.assert_array_equal(obs_f[agent], obs_p[agent])
             if rew_p is not None:
                 assert rew_f[agent] == rew_p[agent]
+    # a compiled term mixed with a numpy one keeps the order the user gave
+    mixed = (ObservationTerm("speed_error", speed_error), COMPILED["extra_observations"][0])
+    env = parallel_env("paper_b_mu07", extra_observations=mixed)
+    obs, _ = env.reset(seed=0)
+    view = env.episodes.view
+    np.testing.assert_allclose(
+        obs["follower_1"][-3:],
+        [view.forward_speed[0, 2] - view.leader_speed[0], *own_motion(view)[0, 1]],
+        rtol=1e-6,
+    )
 
 
 def test_team_reward_adds_the_mean_of_the_extra_terms():

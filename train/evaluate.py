@@ -4,17 +4,20 @@ Every policy runs the SAME episodes (same seed → same μ, leader paths, speeds
 starts): one BatchSim of ``episodes`` formations per policy, for the full episode length, with
 the scenario's scripted leader. Per episode:
 
-- ``procrustes_mean``: time average of d_P over the episode, where a formation that BROKE
-  (d_P above the scenario's formation_broken_distance D, or a numerical divergence) counts as
-  D from then on (it stays broken; the environment would have ended the episode there);
+- ``procrustes_mean``: time average of d_P over the episode, where a formation whose episode
+  TERMINATED (the environment's rules: d_P above the scenario's formation_broken_distance D, a
+  collision, or a numerical divergence) counts as D from that step on (the environment ends
+  the episode there);
 - ``procrustes_final``: d_P at the end (D if broken);
 - ``rms_distance_error``, ``rms_bearing_error``: RMS of e_l (m), e_ψ (rad) over the followers
   and the steps before the break;
 - ``effort``: mean ‖u‖² of the normalised commands (τ/τ_max or (v/v_max, ω/ω_max)) before
   the break;
-- ``reward``: mean per-step reward of the environment (default weights; effort on the full
-  normalised command) before the break, with the termination penalty spread over the episode;
-- ``broken``: 1 if the formation broke.
+- ``reward``: the environment's reward (default weights), mean over the followers, summed up
+  to and including the step the episode terminates on (which carries the termination penalty
+  for the steps left) and divided by the episode length;
+- ``broken``: 1 if the episode terminated: the formation broke, robots collided (where the
+  scenario sets a collision radius) or the simulation diverged — the environment's rules.
 Summaries are mean ± 95% CI (Student t over episodes; Wilson interval for the broken share).
 """
 
@@ -27,15 +30,11 @@ from typing import Any
 import numpy as np
 
 import agents
-import baselines
 from baselines.base import Policy
 from formation_env import reward as reward_module
-from formation_env.episode import action_scale
-from formation_env.geometry import wrap_angle
-from formation_env.observe import formation_view
+from formation_env.episode import EnvConfig, FormationEpisodes
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
-from formation_env.sim import BatchSim
 
 METRICS = (
     "procrustes_mean",
@@ -86,21 +85,18 @@ def run_episodes(
     progress: Callable[[int], None] | None = None,
 ) -> dict[str, np.ndarray]:
     """Per-episode metrics (see the module docstring) plus ``mu`` (N,) and ``procrustes``
-    (T, N) float32, the capped d_P time series."""
+    (T, N) float32, the capped d_P time series.
+
+    The episodes are stepped by the environment's own batched episode primitive
+    (:class:`formation_env.episode.FormationEpisodes`, the one every face uses), so the
+    reward, the termination rules (formation broken, collision, divergence) and the errors are
+    the env's, computed once. Episode k of ``seed`` is formation k of
+    ``BatchSim(scenario, episodes, seed=seed)``."""
     policy.check_plant(scenario.plant)
-    leader = baselines.make(scenario.leader_policy, scenario=scenario)
-    followers = scenario.num_followers
-    sim = BatchSim(
-        scenario,
-        batch_size=episodes,
-        seed=seed,
-        action_types=[leader.action_type] + [policy.action_type] * followers,
-    )
-    view = formation_view(sim)
-    leader.reset(view)
-    policy.reset(view)
-    robot, weights = scenario.robot, reward_module.RewardWeights()
-    scale = action_scale(robot, policy.action_type)
+    run = FormationEpisodes(scenario, episodes, EnvConfig(action_type=policy.action_type))
+    run.reset(simulator_seed=seed)
+    policy.reset(run.view)
+    scale = run.action_scale
     limit = scenario.formation_broken_distance
     cap = reward_module.BROKEN_DISTANCE_WHEN_OFF if limit is None else limit
     steps = scenario.max_steps
@@ -108,39 +104,26 @@ def run_episodes(
     lived = np.zeros(episodes)
     sums = {k: np.zeros(episodes) for k in ("distance", "bearing", "effort", "reward")}
     series = np.empty((steps, episodes), dtype=np.float32)
-    actions = np.zeros((episodes, scenario.num_robots, 2))
     for k in range(steps):
-        actions[:, :1] = leader.act(view)
-        actions[:, 1:] = policy.act(view)
-        sim.step(actions)
-        view = formation_view(sim)
-        distortion = np.nan_to_num(sim.shape_distortion(), nan=np.inf)
-        if limit is not None:
-            alive &= (distortion <= limit) & ~sim.diverged
-        else:
-            alive &= ~sim.diverged
+        actions = np.clip(policy.act(run.view) / scale, -1.0, 1.0)  # as the env applies them
+        result = run.step(actions)
+        info = result.info
+        # the env's reward counts up to and including the step an episode terminates on
+        # (that step carries the termination penalty for the steps left)
+        sums["reward"] += np.where(alive, result.rewards.mean(axis=1), 0.0)
+        alive &= ~result.terminated
+        distortion = info["procrustes"]
         series[k] = np.where(alive, np.minimum(distortion, 1e6), cap)
-        e_l = view.distance - view.desired_distance
-        e_psi = wrap_angle(view.bearing - view.desired_bearing)
-        u = np.clip(sim.last_action[:, 1:] / scale, -1.0, 1.0)
-        effort = np.sum(u**2, axis=-1).mean(axis=1)
-        step_reward = -(
-            weights.procrustes * series[k]
-            + (weights.distance * np.abs(e_l) + weights.bearing * np.abs(e_psi)).mean(axis=1)
-            + weights.effort * effort
-        )
+        e_l, e_psi = info["distance_error"], info["bearing_error"]
         for name, value in (
             ("distance", (e_l**2).mean(axis=1)),
             ("bearing", (e_psi**2).mean(axis=1)),
-            ("effort", effort),
-            ("reward", step_reward),
+            ("effort", np.sum(actions**2, axis=-1).mean(axis=1)),
         ):
             sums[name] += np.where(alive, np.nan_to_num(value, nan=0.0), 0.0)
         lived += alive
         if progress is not None:
             progress(1)
-    broken = ~alive
-    penalty = weights.termination * weights.procrustes * cap * (steps - lived)
     counted = np.maximum(lived, 1)
     return {
         "procrustes_mean": series.mean(axis=0).astype(float),
@@ -148,9 +131,9 @@ def run_episodes(
         "rms_distance_error": np.sqrt(sums["distance"] / counted),
         "rms_bearing_error": np.sqrt(sums["bearing"] / counted),
         "effort": sums["effort"] / counted,
-        "reward": (sums["reward"] - np.where(broken, penalty, 0.0)) / steps,
-        "broken": broken.astype(float),
-        "mu": sim.base_mu.copy(),
+        "reward": sums["reward"] / steps,
+        "broken": (~alive).astype(float),
+        "mu": run.sim.base_mu.copy(),
         "procrustes": series,
     }
 

@@ -1,0 +1,69 @@
+"""`formation evaluate` scores episodes by the environment's own rules: its per-episode metrics
+equal what the PettingZoo env reports for the same episode and actions."""
+
+import numpy as np
+import pytest
+
+import baselines
+from formation_env import parallel_env
+from formation_env.presets import get
+from train.evaluate import run_episodes
+
+FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
+
+
+def _through_pettingzoo(scenario, policy):
+    """The metrics of train.evaluate, accumulated by hand from what the PettingZoo env returns
+    when the same policy drives its followers."""
+    env = parallel_env(scenario, action_type=policy.action_type)
+    env.reset(seed=0)
+    episodes = env.episodes
+    policy.reset(episodes.view)
+    cap = scenario.formation_broken_distance or 10.0
+    series, e_l, e_psi, effort, reward = [], [], [], [], 0.0
+    terminated = False
+    for _ in range(scenario.max_steps):
+        if terminated:
+            series.append(cap)
+            continue
+        actions = np.clip(policy.act(episodes.view)[0] / episodes.action_scale, -1, 1)
+        _, rewards, terms, _, infos = env.step(dict(zip(env.agents, actions, strict=True)))
+        reward += np.mean(list(rewards.values()))
+        terminated = any(terms.values())
+        if terminated:
+            series.append(cap)
+            continue
+        series.append(min(infos["follower_0"]["procrustes"], 1e6))
+        e_l.append([i["distance_error"] for i in infos.values()])
+        e_psi.append([i["bearing_error"] for i in infos.values()])
+        effort.append(np.mean(np.sum(actions**2, axis=-1)))
+    return {
+        "procrustes_mean": np.mean(np.float32(series)),
+        "procrustes_final": series[-1],
+        "rms_distance_error": np.sqrt(np.mean(np.square(e_l))),
+        "rms_bearing_error": np.sqrt(np.mean(np.square(e_psi))),
+        "effort": np.mean(effort),
+        "reward": reward / scenario.max_steps,
+        "broken": float(terminated),
+    }
+
+
+@pytest.mark.parametrize(
+    "preset, changes, follower, broken",
+    [
+        ("paper_b_mu07", {"episode_length": 4.0, **FAST}, "lpsi_io", 0.0),
+        # B3: the slip-unaware laws on μ = 0.3 break the formation (d_P > 3 m)
+        ("paper_b_mu03", {"formation_broken_distance": 3.0, **FAST}, "lpsi_io", 1.0),
+        # robot discs of 2.7 m: 5.4 m between reference points collide as l -> 5 m
+        ("paper_b_mu07", {"episode_length": 4.0, "collision_radius": 2.7, **FAST},
+         "lpsi_kinematic", 1.0),
+    ],
+)  # fmt: skip
+def test_evaluate_metrics_equal_the_pettingzoo_episode(preset, changes, follower, broken):
+    scenario = get(preset).replace(**changes)
+    policy = baselines.make(follower)
+    evaluated = run_episodes(policy, scenario, episodes=1, seed=0)
+    expected = _through_pettingzoo(scenario, baselines.make(follower))
+    assert evaluated["broken"][0] == broken == expected["broken"]
+    for name, value in expected.items():
+        assert evaluated[name][0] == pytest.approx(value, rel=1e-6, abs=1e-9), name
