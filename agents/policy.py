@@ -18,7 +18,7 @@ import numpy as np
 
 import baselines
 from baselines.base import Policy
-from formation_env import hooks
+from formation_env import hooks, observation_spec
 from formation_env.episode import action_scale, finite_observations
 from formation_env.hooks import ObservationTerm
 from formation_env.observe import FormationView, follower_observations
@@ -74,6 +74,12 @@ class LearnedPolicy(Policy):
                 "the view; pass a numpy twin of each"
             )
         self.extra_observations = tuple(extra_observations)
+        self.fields = observation_spec.names(
+            bool(metadata.get("slip_signals")), bool(metadata.get("mu_estimate")),
+            bool(metadata.get("residual")),
+            extra=[f for term in self.extra_observations for f in term.fields()],
+        )  # fmt: skip
+        self._check_layout(model, metadata)
         self.model = model
         self.metadata = dict(metadata)
         self.normalization = normalization
@@ -85,6 +91,26 @@ class LearnedPolicy(Policy):
         if metadata.get("residual"):
             self.residual = baselines.make(metadata["residual"])
             self.name = f"residual_{metadata['residual']}"
+
+    def _check_layout(self, model: Any, metadata: dict[str, Any]) -> None:
+        """The observation this policy builds must be the one the model was trained on (the
+        names recorded by ``train``, and the model's own input size)."""
+        trained = metadata.get("observation_fields")
+        if trained is not None and list(trained) != list(self.fields):
+            missing = [n for n in trained if n not in self.fields]
+            extra = [n for n in self.fields if n not in trained]
+            raise ValueError(
+                f"LearnedPolicy: the model was trained on observation fields {list(trained)}; "
+                f"this policy would build {list(self.fields)} (missing {missing}, unexpected "
+                f"{extra}): pass the same extra_observations and env options"
+            )
+        space = getattr(model, "observation_space", None)
+        shape = getattr(space, "shape", None)
+        if shape is not None and tuple(shape) != (len(self.fields),):
+            raise ValueError(
+                f"LearnedPolicy: the model takes observations of shape {tuple(shape)}; this "
+                f"policy builds {len(self.fields)} entries ({list(self.fields)})"
+            )
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         super().reset(view, mask)

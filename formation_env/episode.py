@@ -17,6 +17,7 @@ from numba import njit
 
 from formation_env import hooks, measure, observation_spec, outcome
 from formation_env import reward as reward_module
+from formation_env.compiled_call import FixedTypes
 from formation_env.measure import finite
 from formation_env.observe import (
     FormationView,
@@ -248,7 +249,10 @@ class FormationEpisodes:
         self.observation_size = len(self.fields)
         self._base_size = len(observation_spec.fields(config.slip_signals, config.mu_estimate))
         self.reward_names = reward_module.REWARD_TERMS + tuple(t.name for t in config.extra_rewards)
+        self._finish = False
         self._fused, self._extra = self._fuse_compiled_terms(batch_size, scenario.num_followers)
+        # every argument of the post-step call is built here with fixed types: skip re-typing
+        self._step_call = FixedTypes(self._fused or outcome.observe_and_score)
         delay = self.config.observation_delay
         self._history = np.zeros(  # the observation delay line (none without a delay)
             (delay + 1, batch_size, self.num_followers, len(self.fields)) if delay else (0,),
@@ -267,6 +271,7 @@ class FormationEpisodes:
             OBSERVATION_LIMIT,
         )  # fmt: skip
         self._limits = outcome.episode_limits(scenario)
+        self._max_steps = scenario.max_steps
         self._reward = reward_module.reward_record(self.config.reward, self.config.team_reward)
         self._built = True
 
@@ -305,9 +310,13 @@ class FormationEpisodes:
         )
         if not (compiled_obs or compiled_rew):
             return None, extra
+        every = len(compiled_obs) + len(compiled_rew)
+        # all extra terms compiled: the fused step also appends them to the outputs
+        self._finish = every == len(config.extra_observations) + len(config.extra_rewards)
         fused = hooks.fused_step(
             compiled_obs[0].function if compiled_obs else None,
             compiled_rew[0].function if compiled_rew else None,
+            self._finish,
         )
         return fused, extra
 
@@ -440,22 +449,25 @@ class FormationEpisodes:
         sim, config = self.sim, self.config
         motion, errors = measurement_buffers(sim)
         fast = self.residual is None and config.observation_noise == 0
-        out = outcome.outputs(self.batch_size, self.num_followers, self._base_size if fast else 0)
+        size, terms = self._base_size if fast else 0, len(reward_module.REWARD_TERMS)
+        if self._finish:  # the fused step appends the user's entries and terms itself
+            size, terms = self.observation_size if fast else 0, len(self.reward_names)
+        out = outcome.outputs(self.batch_size, self.num_followers, size, terms)
         bundles = (self._observation_options, fast, self.learners, actions, self._limits)
         if self._fused is None:
-            outcome.observe_and_score(sim.arrays, motion, errors, *bundles, self._reward, out)
+            self._step_call(sim.arrays, motion, errors, *bundles, self._reward, out)
         else:
-            self._fused(sim.arrays, motion, errors, *bundles, self._reward, out, self._extra)
+            self._step_call(sim.arrays, motion, errors, *bundles, self._reward, out, self._extra)
         observations, procrustes, distance_error, bearing_error, code, terms, rewards = out
         self.view = measured_view(sim, motion, errors)
         fused = self._fused is not None
         if not fast:
             observations = self._measure(computed=fused)
-        elif config.extra_observations:
+        elif config.extra_observations and not self._finish:
             extra = self._extra_observations(computed=fused)[:, self.learners]
             observations = np.concatenate([observations, finite_observations(extra)], axis=-1)
         observations = self._push(observations)
-        if config.extra_rewards:
+        if config.extra_rewards and not self._finish:
             terms, rewards = self._extra_rewards(terms, rewards, computed=fused)
         codes = code.tolist()
         termination: list[str | None] = [None] * self.batch_size
@@ -469,5 +481,5 @@ class FormationEpisodes:
             "termination": termination,
             "time": sim.time,
         }
-        truncated = sim.steps >= self.scenario.max_steps
+        truncated = sim.steps >= self._max_steps
         return StepResult(observations, rewards, code > 0, truncated, info)

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from formation_env.measure import finite
 from formation_env.observation_spec import ObservationField
 
 
@@ -144,17 +145,50 @@ def _nothing(sim, motion, errors, out):
     """The hook of a fused step without a compiled term of that kind."""
 
 
+@njit(cache=True)
+def append_observations(extra, learners, first, limit, observations):
+    """Copy the learners' rows of ``extra`` (B, F, k) into ``observations[..., first:]``,
+    finite-clipped to ±limit as every entry is."""
+    for b in range(observations.shape[0]):
+        for i in range(learners.size):
+            for k in range(extra.shape[2]):
+                observations[b, i, first + k] = finite(extra[b, learners[i], k], limit)
+
+
+@njit(cache=True)
+def append_reward(extra, learners, team, terms, rewards):
+    """The learners' rows of one extra reward term ``extra`` (B, F) into the last column of
+    ``terms`` (B, F_learn, 6) and onto ``rewards`` (B, F_learn) (``team``: their mean)."""
+    column = terms.shape[2] - 1
+    for b in range(rewards.shape[0]):
+        mean = 0.0
+        for i in range(learners.size):
+            value = extra[b, learners[i]]
+            terms[b, i, column] = value
+            mean += value
+        mean /= learners.size
+        for i in range(learners.size):
+            rewards[b, i] += mean if team else terms[b, i, column]
+
+
 @lru_cache(maxsize=32)
-def fused_step(observation_hook: Callable | None, reward_hook: Callable | None) -> Callable:
+def fused_step(
+    observation_hook: Callable | None, reward_hook: Callable | None, finish: bool = False
+) -> Callable:
     """The env's compiled post-step call with the compiled hooks fused in: ``step(sim, motion,
     errors, options, observe, learners, actions, limits, reward, out, extra)`` runs
     :func:`formation_env.outcome.observe_and_score`, then ``observation_hook(sim, motion,
-    errors, extra[0])`` and ``reward_hook(sim, motion, errors, extra[1])``. Compiled once
-    per process and pair of hooks (a closure: not cached on disk)."""
+    errors, extra[0])`` and ``reward_hook(sim, motion, errors, extra[1])``. With ``finish``
+    (every extra term is compiled) it also appends their values to ``out``: the learners'
+    entries after the built-in ones (when ``observe``) and the reward term as the last column
+    of the terms, added to the rewards. Compiled once per process and set of hooks (a closure:
+    not cached on disk)."""
+    from formation_env.measure import observation_size
     from formation_env.outcome import observe_and_score
 
     observe_hook = _nothing if observation_hook is None else observation_hook
     score_hook = _nothing if reward_hook is None else reward_hook
+    observed, scored = observation_hook is not None, reward_hook is not None
 
     @njit
     def step(sim, motion, errors, options, observe, learners, actions, limits, reward, out,
@@ -163,5 +197,10 @@ def fused_step(observation_hook: Callable | None, reward_hook: Callable | None) 
                           reward, out)  # fmt: skip
         observe_hook(sim, motion, errors, extra[0])
         score_hook(sim, motion, errors, extra[1])
+        if finish and observed and observe:
+            first = observation_size(options[0])
+            append_observations(extra[0], learners, first, options[0].limit, out.observations)
+        if finish and scored:
+            append_reward(extra[1], learners, reward[0].team, out.terms, out.rewards)
 
     return step

@@ -211,6 +211,12 @@ def finite(value, limit):
 
 
 @njit(cache=True, inline="always")
+def observation_size(option):
+    """The size of the built-in observation with one OBSERVATION_OPTIONS record's blocks."""
+    return _size(option)
+
+
+@njit(cache=True, inline="always")
 def _size(option):
     return (
         BASE_SIZE

@@ -118,10 +118,13 @@ def step_outcome(sim, motion, errors, learners, actions, limits, reward, out):
     )  # fmt: skip
 
 
-def outputs(batch: int, learners: int, observation_size: int) -> StepOutputs:
+def outputs(
+    batch: int, learners: int, observation_size: int, terms: int = len(REWARD_TERMS)
+) -> StepOutputs:
     """Fresh output arrays of :func:`observe_and_score` (:class:`StepOutputs`; n = 0: no
-    observations built there). (Filling arrays passed in costs less than returning new ones
-    from numba: ~0.2 against ~0.5 µs an array.)"""
+    observations built there; ``terms``: the built-in ones and room for the user's). (Filling
+    arrays passed in costs less than returning new ones from numba: ~0.2 against ~0.5 µs an
+    array.)"""
     size = observation_size
     return StepOutputs(
         np.empty((batch, learners if size else 0, size), dtype=np.float32),
@@ -129,7 +132,7 @@ def outputs(batch: int, learners: int, observation_size: int) -> StepOutputs:
         np.empty((batch, learners)),
         np.empty((batch, learners)),
         np.empty(batch, dtype=np.int64),
-        np.empty((batch, learners, len(REWARD_TERMS))),
+        np.empty((batch, learners, terms)),
         np.empty((batch, learners)),
     )
 

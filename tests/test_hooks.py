@@ -54,16 +54,21 @@ def test_numpy_hooks_append_entries_and_add_reward_terms():
         )
 
 
-def test_compiled_hooks_fuse_and_equal_their_numpy_twins():
-    _, py = _run(**NUMPY)
-    env, fused = _run(**COMPILED)
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"team_reward": True}, {"residual": "lpsi_io"}, {"observation_noise": 0.1},
+     {"observation_delay": 2}],
+)  # fmt: skip
+def test_compiled_hooks_fuse_and_equal_their_numpy_twins(options):
+    _, py = _run(**NUMPY, **options)
+    env, fused = _run(**COMPILED, **options)
     assert env.episodes._fused is not None
     assert [f.name for f in env.episodes.fields][-2:] == ["own_motion_0", "own_motion_1"]
     for (obs_p, rew_p, _), (obs_f, rew_f, _) in zip(py, fused, strict=True):
         for agent in env.possible_agents:
             np.testing.assert_array_equal(obs_f[agent], obs_p[agent])
             if rew_p is not None:
-                assert rew_f[agent] == rew_p[agent]
+                assert rew_f[agent] == pytest.approx(rew_p[agent], rel=1e-15, abs=1e-15)
     # a compiled term mixed with a numpy one keeps the order the user gave
     mixed = (ObservationTerm("speed_error", speed_error), COMPILED["extra_observations"][0])
     env = parallel_env("paper_b_mu07", extra_observations=mixed)
@@ -159,6 +164,14 @@ def test_ppo_trains_on_a_hooked_observation_and_reward():
     expected, _ = model.predict(observations, deterministic=True)
     normalized = policy.normalized_actions(venv.episodes.view)
     np.testing.assert_allclose(normalized.reshape(-1, 2), np.clip(expected, -1, 1), atol=1e-6)
+    with pytest.raises(ValueError, match="takes observations of shape"):
+        LearnedPolicy(model, {"action_type": "unicycle"})  # the hook's entry forgotten
+    trained = {
+        "action_type": "unicycle",
+        "observation_fields": [f.name for f in venv.episodes.fields],
+    }
+    with pytest.raises(ValueError, match="missing \\['speed_error'\\]"):
+        LearnedPolicy(model, {**trained, "slip_signals": True}, extra_observations=())
     with pytest.raises(ValueError, match="numpy twin"):
         LearnedPolicy(model, {"action_type": "unicycle"}, extra_observations=(
             ObservationTerm("s", spin_compiled, compiled=True),))  # fmt: skip

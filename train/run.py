@@ -53,6 +53,7 @@ def _metadata(config: TrainConfig, venv: Any) -> dict[str, Any]:
         "residual": episodes.config.residual,
         "residual_scale": episodes.config.residual_scale,
         "observation_size": episodes.observation_size,
+        "observation_fields": [f.name for f in episodes.fields],
         "scenario": config.scenario,
         "env": dict(config.env),
     }

@@ -1,0 +1,36 @@
+"""A numba function called on the hot path with arguments of fixed types, without re-typing
+them on every call.
+
+numba's dispatcher types every argument on every call. For plain arrays and numbers that is
+fast (a C fingerprint), but for the named bundles the env's compiled step takes (a named tuple
+of read-only arrays, structured-array records) it runs Python code: ~5 µs a call at batch 1, a
+7% slower env step. :class:`FixedTypes` dispatches the first call normally (compiling or
+loading the cache, checking every type), then calls the chosen machine code's entry point
+directly (~3 µs).
+
+The contract: every later call passes arguments of the SAME numba types as the first (same
+dtypes, dimensions, layouts, read-only flags, tuple structure). The env builds every argument
+itself (fresh buffers from one allocator, the simulator's own bundle), so this holds by
+construction; calling it with other types is undefined — use the dispatcher for that.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class FixedTypes:
+    """``FixedTypes(dispatcher)(*args)``: the dispatcher's result, after the first call without
+    re-typing the arguments (see the module docstring)."""
+
+    def __init__(self, dispatcher: Any) -> None:
+        self.dispatcher = dispatcher
+        self._entry: Any = None
+
+    def __call__(self, *args: Any) -> Any:
+        if self._entry is not None:
+            return self._entry(*args)
+        result = self.dispatcher(*args)
+        signature = tuple(self.dispatcher.typeof_pyval(a) for a in args)
+        self._entry = self.dispatcher.overloads[signature].entry_point
+        return result
