@@ -1,6 +1,8 @@
 """`formation evaluate` scores episodes by the environment's own rules: its per-episode metrics
 equal what the PettingZoo env reports for the same episode and actions."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -67,3 +69,21 @@ def test_evaluate_metrics_equal_the_pettingzoo_episode(preset, changes, follower
     assert evaluated["broken"][0] == broken == expected["broken"]
     for name, value in expected.items():
         assert evaluated[name][0] == pytest.approx(value, rel=1e-6, abs=1e-9), name
+
+
+def test_evaluate_warns_when_scoring_a_model_on_its_selection_episodes():
+    import agents
+    from train.evaluate import evaluate
+
+    root = Path(__file__).resolve().parents[1]
+    shipped = agents.load(root / "agents" / "pretrained" / "ppo_unicycle.zip")
+    assert shipped.metadata["eval_seed"] == 10_000
+    short = get("held_out").replace(episode_length=0.1)
+    with pytest.warns(UserWarning, match="selected .* on episodes of seed 10000"):
+        evaluate([shipped], short, episodes=2, seed=10_000, progress=False)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        result = evaluate([shipped], short, episodes=2, progress=False)  # the default seed
+    assert result["seed"] == 20_000

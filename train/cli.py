@@ -30,7 +30,12 @@ def add_parsers(sub) -> None:
     )
     e.add_argument("--scenarios", default="held_out", help="comma-separated scenario names")
     e.add_argument("--episodes", type=int, default=64)
-    e.add_argument("--seed", type=int, default=10_000)
+    e.add_argument(
+        "--seed",
+        type=int,
+        default=20_000,
+        help="episode seed (default 20000; training selects checkpoints on 10000, its eval_seed)",
+    )
     e.add_argument("--out", default="results/evaluation", help="output folder")
     e.set_defaults(func=_evaluate)
 

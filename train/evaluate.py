@@ -24,6 +24,7 @@ Summaries are mean ± 95% CI (Student t over episodes; Wilson interval for the b
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -159,7 +160,7 @@ def evaluate(
     policies: Sequence[str | Policy],
     scenario: str | Scenario = "held_out",
     episodes: int = 64,
-    seed: int = 10_000,
+    seed: int = 20_000,
     progress: bool = True,
 ) -> dict[str, Any]:
     """Evaluate each policy (a baseline name, a saved model's .zip path, or a Policy) on the
@@ -172,6 +173,14 @@ def evaluate(
     labels = [p if isinstance(p, str) else p.name for p in policies]
     if len(set(labels)) != len(labels):
         raise ValueError(f"policies must be distinct, got {labels}")
+    for label, policy in zip(labels, resolved, strict=True):
+        selected = getattr(policy, "metadata", {}).get("eval_seed")
+        if selected is not None and selected == seed:
+            warnings.warn(
+                f"{label} was selected (best checkpoint) on episodes of seed {seed}: scoring it "
+                "on the same episodes overstates it; pass another --seed",
+                stacklevel=2,
+            )
     bar = None
     if progress:
         from tqdm.auto import tqdm

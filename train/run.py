@@ -55,6 +55,7 @@ def _metadata(config: TrainConfig, venv: Any) -> dict[str, Any]:
         "observation_size": episodes.observation_size,
         "observation_fields": [f.name for f in episodes.fields],
         "scenario": config.scenario,
+        "eval_seed": config.eval_seed,  # the episodes the best checkpoint was selected on
         "env": dict(config.env),
     }
 
