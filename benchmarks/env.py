@@ -89,17 +89,22 @@ def _split(steps: int) -> dict[str, float]:
     return micro
 
 
-def _vec(steps: int, formations: int = 4096) -> float:
-    from formation_env import make_vec_env
-
-    venv = make_vec_env("paper_b_mu07", num_formations=formations, seed=0, **FAST)
+def time_vec(venv, steps: int) -> float:
+    """Seconds per ``venv.step`` with constant actions (after one untimed step)."""
     venv.reset()
     actions = np.full((venv.num_envs, 2), 0.1)
     venv.step(actions)
     start = time.perf_counter()
     for _ in range(steps):
         venv.step(actions)
-    return steps * venv.num_envs / (time.perf_counter() - start)
+    return (time.perf_counter() - start) / steps
+
+
+def _vec(steps: int, formations: int = 4096) -> float:
+    from formation_env import make_vec_env
+
+    venv = make_vec_env("paper_b_mu07", num_formations=formations, seed=0, **FAST)
+    return venv.num_envs / time_vec(venv, steps)
 
 
 def _frame(frames: int = 50) -> float:

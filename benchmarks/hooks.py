@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 
 import numpy as np
-from env import _run  # benchmarks/env.py: the same timed loop
+from env import _run, time_vec  # benchmarks/env.py: the same timed loops
 
 from formation_env import hook_examples, make_vec_env, parallel_env
 
@@ -39,13 +38,7 @@ def _parallel(options: dict, steps: int) -> float:
 
 def _vec(options: dict, steps: int, formations: int = 1024) -> float:
     venv = make_vec_env("paper_b_mu07", num_formations=formations, **FAST, **options)
-    venv.reset()
-    actions = np.full((venv.num_envs, 2), 0.1)
-    venv.step(actions)
-    start = time.perf_counter()
-    for _ in range(steps):
-        venv.step(actions)
-    return (time.perf_counter() - start) / steps * 1e6
+    return time_vec(venv, steps) * 1e6
 
 
 def main() -> None:
