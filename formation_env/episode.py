@@ -113,14 +113,41 @@ def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str
     """Keyword overrides → (scenario fields, EnvConfig fields); unknown names raise listing
     the valid ones."""
     scenario_fields = {f.name for f in fields(Scenario)}
-    unknown = sorted(set(overrides) - scenario_fields - set(CONFIG_FIELDS))
+    unknown = sorted(set(overrides) - scenario_fields - set(CONFIG_FIELDS) - {"max_cycles"})
     if unknown:
         raise UnknownOptionError(
             f"unknown option(s) {unknown}; valid scenario fields: {sorted(scenario_fields)}; "
-            f"valid env options: {sorted(CONFIG_FIELDS)}"
+            f"valid env options: {sorted(CONFIG_FIELDS)}; max_cycles (episode length in steps)"
         )
     config = {k: v for k, v in overrides.items() if k in CONFIG_FIELDS}
     return {k: v for k, v in overrides.items() if k not in config}, config
+
+
+def resolve(scenario: str | Scenario, overrides: dict[str, Any]) -> tuple[Scenario, EnvConfig]:
+    """What every face builds from its ``scenario`` argument (a preset name, a .yaml/.json file
+    or a Scenario) and its keyword overrides: the scenario with its fields changed and the
+    EnvConfig. ``max_cycles`` (PettingZoo's name) is the episode length in env steps, applied
+    after every other change (so with a ``sim`` override it counts the new control steps)."""
+    from formation_env.presets import get as get_scenario
+
+    base = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    overrides = dict(overrides)
+    max_cycles = overrides.pop("max_cycles", None)
+    changes, config = split_overrides(overrides)
+    resolved = base.replace(**changes) if changes else base
+    if max_cycles is not None:
+        if isinstance(max_cycles, bool) or not (
+            isinstance(max_cycles, int | np.integer) and 1 <= max_cycles <= 10**9
+        ):
+            raise ValueError(f"max_cycles = {max_cycles!r} is outside [1, 1e9] (env steps)")
+        length = int(max_cycles) * resolved.sim.control_dt
+        if "episode_length" in changes and changes["episode_length"] != length:
+            raise ValueError(
+                f"max_cycles = {max_cycles} and episode_length = {changes['episode_length']!r} "
+                "disagree: give one of them"
+            )
+        resolved = resolved.replace(episode_length=length)
+    return resolved, EnvConfig(**config)
 
 
 def action_scale(robot: Any, action_type: str) -> np.ndarray:

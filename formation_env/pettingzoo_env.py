@@ -11,9 +11,8 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from formation_env.episode import EnvConfig, FormationEpisodes, follower_infos, split_overrides
+from formation_env.episode import FormationEpisodes, follower_infos, resolve
 from formation_env.face_render import FaceRendering
-from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
 
 
@@ -92,8 +91,9 @@ class FormationParallelEnv(ParallelEnv):
     ## Arguments
     ``parallel_env(scenario="paper_b_mu03", render_mode=None, **overrides)``: a preset name, a
     .yaml/.json file or a ``Scenario``; overrides are Scenario fields (e.g. ``episode_length``,
-    ``formation_broken_distance``, ``sim``), ``max_cycles`` (the episode length in steps,
-    PettingZoo's name) or ``EnvConfig`` fields (formation_env.episode.EnvConfig):
+    ``formation_broken_distance``, ``sim``), ``max_cycles`` (the episode length in env steps,
+    PettingZoo's name, applied after every other override) or ``EnvConfig`` fields
+    (formation_env.episode.EnvConfig):
 
     - ``action_type``: "torque" or "unicycle" (default: "torque", "unicycle" if kinematic);
     - ``reward``: ``RewardWeights`` (or a dict of its fields); ``team_reward``: bool;
@@ -127,14 +127,9 @@ class FormationParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
-        base = get_scenario(scenario) if isinstance(scenario, str) else scenario
-        max_cycles = overrides.pop("max_cycles", None)
-        if max_cycles is not None:  # PettingZoo's name for the episode length in steps
-            overrides.setdefault("episode_length", max_cycles * base.sim.control_dt)
-        scenario_changes, config = split_overrides(overrides)
-        self.scenario = base.replace(**scenario_changes) if scenario_changes else base
+        self.scenario, config = resolve(scenario, overrides)
         self.render_mode = render_mode
-        self.episodes = FormationEpisodes(self.scenario, 1, EnvConfig(**config))
+        self.episodes = FormationEpisodes(self.scenario, 1, config)
         self.possible_agents = [f"follower_{j}" for j in range(self.scenario.num_followers)]
         self._agent_set = frozenset(self.possible_agents)
         self.agents: list[str] = []

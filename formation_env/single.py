@@ -8,9 +8,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from formation_env.episode import EnvConfig, FormationEpisodes, follower_infos, split_overrides
+from formation_env.episode import FormationEpisodes, follower_infos, resolve
 from formation_env.face_render import FaceRendering
-from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
 
 
@@ -50,7 +49,8 @@ class FollowerEnv(gym.Env):
     ``parallel_env``: Scenario fields and the EnvConfig fields ``action_type``, ``reward``,
     ``team_reward``, ``slip_signals``, ``mu_estimate``, ``observation_noise``,
     ``observation_delay``, ``action_delay``, ``leader_policy``, ``residual``,
-    ``residual_scale``, ``extra_observations``, ``extra_rewards`` (see
+    ``residual_scale``, ``extra_observations``, ``extra_rewards``, and ``max_cycles`` (the
+    episode length in env steps, applied after the other overrides) (see
     :class:`formation_env.pettingzoo_env.FormationParallelEnv`). Unknown names raise
     ``UnknownOptionError`` (a ``TypeError`` and a ``ValueError``).
 
@@ -68,9 +68,7 @@ class FollowerEnv(gym.Env):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
-        base = get_scenario(scenario) if isinstance(scenario, str) else scenario
-        scenario_changes, config = split_overrides(overrides)
-        self.scenario = base.replace(**scenario_changes) if scenario_changes else base
+        self.scenario, config = resolve(scenario, overrides)
         if not 0 <= follower < self.scenario.num_followers:
             raise ValueError(
                 f"follower = {follower!r} is outside [0, {self.scenario.num_followers})"
@@ -80,7 +78,7 @@ class FollowerEnv(gym.Env):
         self.follower = follower
         self.render_mode = render_mode
         self.episodes = FormationEpisodes(
-            self.scenario, 1, EnvConfig(**config), learners=[follower], teammates=teammates
+            self.scenario, 1, config, learners=[follower], teammates=teammates
         )
         n = self.episodes.observation_size
         self.observation_space = spaces.Box(-1e6, 1e6, (n,), np.float32)

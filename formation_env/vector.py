@@ -23,8 +23,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from formation_env.episode import EnvConfig, FormationEpisodes, split_overrides
-from formation_env.presets import get as get_scenario
+from formation_env.episode import EnvConfig, FormationEpisodes, resolve
 from formation_env.scenario import Scenario
 
 
@@ -128,10 +127,8 @@ def make_vec_env(
     ``parallel_env`` (Scenario fields and EnvConfig fields)."""
     if not isinstance(num_formations, int) or num_formations < 1:
         raise ValueError(f"num_formations = {num_formations!r} must be a positive integer")
-    base = get_scenario(scenario) if isinstance(scenario, str) else scenario
-    scenario_changes, config = split_overrides(overrides)
-    resolved = base.replace(**scenario_changes) if scenario_changes else base
-    venv = FormationVecEnv(resolved, num_formations, EnvConfig(**config))
+    resolved, config = resolve(scenario, overrides)
+    venv = FormationVecEnv(resolved, num_formations, config)
     if seed is not None:
         venv.seed(seed)
     return venv
