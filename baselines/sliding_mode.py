@@ -31,6 +31,8 @@ from formation_env.observe import FormationView
 _TWO_PI = 2.0 * math.pi
 BUDGETS = ("steady_state", "initial", "worst_case")
 """ITVSMC design modes: see :func:`design_itvsmc` and docs/sliding_mode.md."""
+INITIAL_LEADER = ("first_command", "bounds", "broadcast")
+"""What ITVSMC's t = 0 cap assumes of the leader: see ``ITVSMCDesign.initial_leader``."""
 PARAMETER_NAMES = ("A", "B", "C", "t_f", "K", "Phi")
 """Per-channel parameters; ``parameters()`` returns them as ``A1``, ``A2``, … (channel 1 = l)."""
 
@@ -87,6 +89,12 @@ class ITVSMCDesign:
             layer's attraction rate K/Φ = 1/boundary_ratio.
         reaching_gain: η = (η1 m/s, η2 rad/s) > 0, K_i = η_i + (disturbance in channel i).
         boundary_ratio: Φ = boundary_ratio × K (paper A: 0.2).
+        initial_leader: what the exact t = 0 cap is built from (docs/sliding_mode.md §3):
+            "first_command" (default) — the broadcast at reset AND the leader's first command,
+            which the followers receive one step later: the policy then lowers C (and A) where
+            that command needs it; "bounds" — any command within (V_L, W_L), decided at reset;
+            "broadcast" — the broadcast at reset only (a leader at rest broadcasts (0, 0), and
+            its first command can then break the cap).
     """
 
     speed_bound: float | None = None
@@ -100,6 +108,7 @@ class ITVSMCDesign:
     max_surface_gain: float = 2.0
     reaching_gain: Any = (0.05, 0.02)
     boundary_ratio: float = 0.2
+    initial_leader: str = "first_command"
 
     def __post_init__(self) -> None:
         owner = "itvsmc"
@@ -115,6 +124,11 @@ class ITVSMCDesign:
         dist = _pair(owner, "disturbance_bound", self.disturbance_bound, 0.0, open_low=False)
         set_(self, "disturbance_bound", tuple(float(d) for d in dist))
         set_(self, "margin", _real(owner, "margin", self.margin, 0.0, 1.0, open_low=True))
+        if self.initial_leader not in INITIAL_LEADER:
+            raise ValueError(
+                f"itvsmc.initial_leader = {self.initial_leader!r} is not one of "
+                f"{list(INITIAL_LEADER)}"
+            )
         if self.budget not in BUDGETS:
             raise ValueError(f"itvsmc.budget = {self.budget!r} is not one of {list(BUDGETS)}")
         for name in ("switch_ratio", "max_surface_gain"):
@@ -126,6 +140,81 @@ class ITVSMCDesign:
             "boundary_ratio",
             _real(owner, "boundary_ratio", self.boundary_ratio, 0.0, 10.0, open_low=True),
         )
+
+
+def leader_drift(
+    v_lead: np.ndarray | float,
+    w_lead: np.ndarray | float,
+    bearing: np.ndarray,
+    distance: np.ndarray,
+    leader_offset: float,
+) -> np.ndarray:
+    """(..., 2) F of ż = G u + F for a leader moving with (v_L m/s, ω_L rad/s)."""
+    cos_p, sin_p = np.cos(bearing), np.sin(bearing)
+    spin = leader_offset * w_lead
+    return np.stack(
+        (-v_lead * cos_p - spin * sin_p, (v_lead * sin_p - spin * cos_p) / distance - w_lead),
+        axis=-1,
+    )
+
+
+def _initial_drifts(
+    design: ITVSMCDesign,
+    broadcast_drift: np.ndarray,
+    bearing: np.ndarray | None,
+    distance: np.ndarray,
+    leader_offset: float,
+) -> list[np.ndarray]:
+    """The drifts F the t = 0 command must fit: the broadcast one and, with
+    ``design.initial_leader == "bounds"``, F of every corner of the leader's bound box
+    (v_L ∈ {0, V_L}, ω_L ∈ {−W_L, W_L}): the leader's first command may be any of them and
+    F is linear in (v_L, ω_L), so the corners bound every command in between."""
+    drifts = [np.asarray(broadcast_drift, dtype=float)]
+    if design.initial_leader != "bounds":
+        return drifts
+    if bearing is None:
+        raise ValueError("design_itvsmc: initial_leader='bounds' needs initial_bearing (ψ0)")
+    w_bound = design.leader_turn_rate_bound
+    for v_lead in (0.0, design.leader_speed_bound):
+        for w_lead in (-w_bound, w_bound):
+            drifts.append(leader_drift(v_lead, w_lead, bearing, distance, leader_offset))
+    return drifts
+
+
+def initial_cap(
+    initial_error: np.ndarray,
+    distance: np.ndarray,
+    relative_heading: np.ndarray,
+    drift: np.ndarray,
+    *,
+    switch_ratio: float,
+    bounds: tuple[float, float],
+    follower_offset: float,
+) -> np.ndarray:
+    """(...) the largest C for which the exactly-known t = 0 command
+    u(0) = G0⁻¹(−F) − C·G0⁻¹(e0 (1 + 1/x)) stays within ``bounds`` (margin × (u1max, u2max))
+    for the leader drift F; raises when the leader part alone does not fit."""
+    e0 = np.asarray(initial_error, dtype=float)
+    l0 = np.asarray(distance, dtype=float)
+    cos_g, sin_g = np.cos(relative_heading), np.sin(relative_heading)
+    peak = 1.0 + 1.0 / switch_ratio
+
+    def inverse(w1: np.ndarray, w2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return cos_g * w1 - l0 * sin_g * w2, (sin_g * w1 + l0 * cos_g * w2) / follower_offset
+
+    slope_v, slope_w = inverse(e0[..., 0] * peak, e0[..., 1] * peak)
+    lead_v, lead_w = inverse(-drift[..., 0], -drift[..., 1])
+    u1, u2 = bounds
+    if np.any(np.abs(lead_v) > u1) or np.any(np.abs(lead_w) > u2):
+        raise ValueError(
+            "itvsmc.margin: the leader's motion alone needs more than margin × the bounds at t = 0"
+        )
+    cap = np.full(l0.shape, np.inf)
+    for lead, slope, bound in ((lead_v, slope_v, u1), (lead_w, slope_w, u2)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            limit = np.where(slope != 0.0, (bound + lead * np.sign(slope)) / np.abs(slope), np.inf)
+        cap = np.minimum(cap, limit)
+    return cap
 
 
 def design_itvsmc(
@@ -141,6 +230,7 @@ def design_itvsmc(
     follower_offset: float,
     leader_offset: float,
     control_dt: float,
+    initial_bearing: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """ITVSMC parameters from the bounds and the initial state (docs/sliding_mode.md).
 
@@ -152,6 +242,8 @@ def design_itvsmc(
         initial_drift: (..., 2) F at t = 0 from the leader's broadcast (m/s, rad/s).
         speed_bound, turn_rate_bound: u1max (m/s), u2max (rad/s).
         follower_offset, leader_offset: L_F, L_L (m). control_dt: Δt (s).
+        initial_bearing: (...) ψ0 (rad); needed with ``initial_leader="bounds"`` (the
+            default), whose t = 0 cap covers every first command the leader may send.
 
     Returns:
         ``A``, ``B``, ``C``, ``t_f``, ``K``, ``Phi`` as (..., 2) arrays (channel 1 = l,
@@ -220,22 +312,10 @@ def design_itvsmc(
             c_budget = np.where(demand2 > 0.0, (root - cross) / demand2, np.inf)
 
     # The exactly-known t = 0 command: u(0) = G0⁻¹(−F0) − C·G0⁻¹(e0 (1 + 1/x)), s(0) = 0.
-    cos_g, sin_g = np.cos(gamma), np.sin(gamma)
-
-    def inverse(w1: np.ndarray, w2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return cos_g * w1 - l0 * sin_g * w2, (sin_g * w1 + l0 * cos_g * w2) / l_f
-
-    drift = np.asarray(initial_drift, dtype=float)
-    lead_v, lead_w = inverse(-drift[..., 0], -drift[..., 1])
-    slope_v, slope_w = inverse(e1 * peak, e2 * peak)
-    if np.any(np.abs(lead_v) > u1) or np.any(np.abs(lead_w) > u2):
-        raise ValueError(
-            "itvsmc.margin: the leader's motion alone needs more than margin × the bounds at t = 0"
-        )
     c_initial = np.full(l0.shape, np.inf)
-    for lead, slope, bound in ((lead_v, slope_v, u1), (lead_w, slope_w, u2)):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cap = np.where(slope != 0.0, (bound + lead * np.sign(slope)) / np.abs(slope), np.inf)
+    for drift in _initial_drifts(design, initial_drift, initial_bearing, l0, l_l):
+        cap = initial_cap(e0, l0, gamma, drift, switch_ratio=x, bounds=(u1, u2),
+                          follower_offset=l_f)  # fmt: skip
         c_initial = np.minimum(c_initial, cap)
 
     c = np.minimum(np.minimum(c_budget, c_initial), design.max_surface_gain)
@@ -321,12 +401,7 @@ class _SlidingMode(Policy):
         """(B, F, 2) F of ż = G u + F from each direct leader's broadcast (v_L, ω_L)."""
         parents = view.parents[1:]
         v_lead, w_lead = view.forward_speed[:, parents], view.turn_rate[:, parents]
-        cos_p, sin_p = np.cos(view.bearing), np.sin(view.bearing)
-        drift = np.empty((*view.distance.shape, 2))
-        spin = view.offset * w_lead
-        drift[..., 0] = -v_lead * cos_p - spin * sin_p
-        drift[..., 1] = (v_lead * sin_p - spin * cos_p) / view.distance - w_lead
-        return drift
+        return leader_drift(v_lead, w_lead, view.bearing, view.distance, view.offset)
 
     def act(self, view: FormationView) -> np.ndarray:
         """(B, F, 2) commands (v m/s, ω rad/s), clipped to the bounds."""
@@ -383,8 +458,58 @@ class ITVSMC(_SlidingMode):
         super().__init__(self.design.speed_bound, self.design.turn_rate_bound)
         self.design_details: dict[str, np.ndarray] = {}
 
+    def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
+        shape = view.distance.shape
+        if mask is None or getattr(self, "_pending", np.zeros(0)).shape != shape[:1]:
+            self._pending = np.zeros(shape[0], dtype=bool)
+            self._initial = {k: np.zeros((*shape, 2) if k == "error" else shape)
+                             for k in ("error", "distance", "gamma", "bearing")}  # fmt: skip
+        super().reset(view, mask)
+
+    def act(self, view: FormationView) -> np.ndarray:
+        if self._integral is not None and self._pending.any():
+            first = np.flatnonzero(self._pending & (view.time > self._start))
+            if first.size:  # the leader's first command is in this view's broadcast
+                self._tighten(view, first)
+        return super().act(view)
+
+    def _tighten(self, view: FormationView, index: np.ndarray) -> None:
+        """Lower C (and A, t_f) of the formations ``index`` where the leader's first command,
+        now broadcast, needs it for the t = 0 command to fit (the t = 0 geometry, that
+        command's drift); s moves by O(Δt) at the change, far inside Φ."""
+        self._pending[index] = False
+        parents = view.parents[1:]
+        v_lead = view.forward_speed[index][:, parents]
+        w_lead = view.turn_rate[index][:, parents]
+        start = {k: v[index] for k, v in self._initial.items()}
+        drift = leader_drift(v_lead, w_lead, start["bearing"], start["distance"], view.offset)
+        margin = self.design.margin
+        cap = initial_cap(
+            start["error"], start["distance"], start["gamma"], drift,
+            switch_ratio=self.design.switch_ratio,
+            bounds=(margin * float(self._bounds[0]), margin * float(self._bounds[1])),
+            follower_offset=view.offset,
+        )  # fmt: skip
+        p = self._params
+        c = np.minimum(p["C"][index][..., 0], cap)
+        t_f = self.design.switch_ratio / c
+        p["C"][index] = np.stack((c, c), axis=-1)
+        p["t_f"][index] = np.stack((t_f, t_f), axis=-1)
+        p["A"][index] = start["error"] / t_f[..., None]
+        details = self.design_details["C_initial"]
+        details[index] = np.minimum(details[index], cap)
+
     def _design(self, view: FormationView, index: np.ndarray) -> None:
         error = self.errors(view)[index]
+        if self.design.initial_leader == "first_command":
+            self._pending[index] = True
+            for name, value in (
+                ("error", error),
+                ("distance", view.distance),
+                ("gamma", view.relative_heading),
+                ("bearing", view.bearing),
+            ):
+                self._initial[name][index] = value if name == "error" else value[index]
         computed = design_itvsmc(
             self.design,
             error,
@@ -397,6 +522,7 @@ class ITVSMC(_SlidingMode):
             follower_offset=view.offset,
             leader_offset=view.offset,
             control_dt=view.control_dt,
+            initial_bearing=view.bearing[index],
         )
         for name in PARAMETER_NAMES:
             self._params[name][index] = computed[name]
