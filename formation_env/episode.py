@@ -103,6 +103,27 @@ class EnvConfig:
 CONFIG_FIELDS = tuple(f.name for f in fields(EnvConfig))
 
 
+class ActionTypeError(TypeError, ValueError):
+    """Actions that are not real numbers (strings, complex, objects) or not in the
+    container a face expects: a ``TypeError``, and a ``ValueError`` as every bad action."""
+
+
+REAL_KINDS = "iuf"
+"""numpy dtype kinds accepted as actions: signed and unsigned integers, floats."""
+
+
+def real_actions(value: Any, who: str) -> np.ndarray:
+    """``value`` as a float array if it holds real numbers; else ``ActionTypeError`` naming
+    ``who`` (a numeric string or a complex number is not silently converted)."""
+    array = np.asarray(value)
+    if array.dtype.kind not in REAL_KINDS:
+        raise ActionTypeError(
+            f"action of {who} must be real numbers (ints or floats); got dtype {array.dtype}: "
+            f"{value!r}"
+        )
+    return array.astype(float, copy=False)
+
+
 class UnknownOptionError(TypeError, ValueError):
     """An unknown keyword argument of an env constructor: a ``TypeError`` as Python raises for
     an unexpected keyword (libraries such as TorchRL probe optional arguments and catch it),
@@ -425,8 +446,9 @@ class FormationEpisodes:
         return self._push(self._measure(), reset_index=index)
 
     def check_actions(self, actions: np.ndarray, names: list[str] | None = None) -> np.ndarray:
-        """(B, F, 2) float actions; NaN/inf raise ``ValueError`` naming the agent."""
-        actions = np.asarray(actions, dtype=float)
+        """(B, F, 2) float actions; NaN/inf raise ``ValueError`` naming the agent, values that
+        are not real numbers ``ActionTypeError``."""
+        actions = real_actions(actions, "the followers" if names is None else ", ".join(names))
         expected = (self.batch_size, self.num_followers, 2)
         if actions.shape != expected:
             raise ValueError(f"actions shape {actions.shape} != {expected}")

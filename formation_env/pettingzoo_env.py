@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import functools
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -11,7 +11,14 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from formation_env.episode import FormationEpisodes, follower_infos, resolve
+from formation_env.episode import (
+    REAL_KINDS,
+    ActionTypeError,
+    FormationEpisodes,
+    follower_infos,
+    real_actions,
+    resolve,
+)
 from formation_env.face_render import FaceRendering
 from formation_env.scenario import Scenario
 
@@ -31,7 +38,9 @@ class FormationParallelEnv(ParallelEnv):
     ``Box(-1, 1, (2,), float32)`` per agent. ``action_type="torque"``: (τ_right, τ_left) / τ_max;
     ``"unicycle"``: (v / v_max, ω / ω_max), tracked by the inner wheel-speed PI loop on the
     dynamic plants (the kinematic plant takes only "unicycle"). Finite values outside [−1, 1]
-    are clipped; NaN/inf raise ``ValueError`` naming the agent, before any state changes.
+    are clipped; NaN/inf raise ``ValueError`` naming the agent, before any state changes;
+    strings, complex numbers and objects raise ``ActionTypeError`` (a ``TypeError``), and so
+    does anything but a dict agent name → action.
 
     ## Observation Space
     ``Box(-1e6, 1e6, (n,), float32)`` per agent, in the follower's own frame
@@ -143,12 +152,12 @@ class FormationParallelEnv(ParallelEnv):
             -1e9, 1e9, (int(np.prod(sim.state.shape[1:])),), dtype=np.float32
         )
 
-    @functools.cache  # noqa: B019 (the same space object every call)
     def observation_space(self, agent: str) -> spaces.Box:
+        """The same space object every call (built once; not a functools.cache on the method,
+        whose class-level cache would keep every env alive)."""
         self._check_agent(agent)
         return self._observation_space
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
         self._check_agent(agent)
         return self._action_space
@@ -173,6 +182,10 @@ class FormationParallelEnv(ParallelEnv):
         return {a: observations[j] for j, a in enumerate(self.agents)}, infos
 
     def step(self, actions: dict[str, np.ndarray]):
+        if not isinstance(actions, Mapping):
+            raise ActionTypeError(
+                f"actions must be a dict agent name → (2,) array; got {type(actions).__name__}"
+            )
         if not self.agents:  # after the end: nothing lives (PettingZoo convention)
             return {}, {}, {}, {}, {}
         if actions.keys() != self._agent_set:
@@ -182,15 +195,19 @@ class FormationParallelEnv(ParallelEnv):
             missing = sorted(self._agent_set - set(actions))
             raise ValueError(f"missing actions for agent(s) {missing}")
         try:
-            batch = np.array([[actions[a] for a in self.possible_agents]], dtype=float)
+            batch = np.array([[actions[a] for a in self.possible_agents]])
         except (TypeError, ValueError):  # ragged or not numbers: named below
             batch = None
-        if batch is None or batch.shape != (1, len(self.possible_agents), 2):
+        if (
+            batch is None
+            or batch.dtype.kind not in REAL_KINDS
+            or batch.shape != (1, len(self.possible_agents), 2)
+        ):
             for agent in self.possible_agents:
                 try:
-                    action = np.asarray(actions[agent], dtype=float)
+                    action = real_actions(actions[agent], agent)
                 except (TypeError, ValueError) as error:
-                    raise ValueError(f"action of {agent} is not numeric: {error}") from None
+                    raise ActionTypeError(f"action of {agent} is not numeric: {error}") from None
                 if action.shape != (2,):
                     raise ValueError(f"action of {agent} has shape {action.shape}; expected (2,)")
             raise ValueError(f"actions {actions!r} are not one (2,) array per agent")

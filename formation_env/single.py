@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from formation_env.episode import FormationEpisodes, follower_infos, resolve
+from formation_env.episode import FormationEpisodes, follower_infos, real_actions, resolve
 from formation_env.face_render import FaceRendering
 from formation_env.scenario import Scenario
 
@@ -97,7 +97,7 @@ class FollowerEnv(gym.Env):
         return observations[0, 0], {"procrustes": float(self.episodes.sim.shape_distortion()[0])}
 
     def step(self, action: np.ndarray):
-        action = np.asarray(action, dtype=float)
+        action = real_actions(action, "the follower")
         if action.shape != (2,):
             raise ValueError(f"action has shape {action.shape}; expected (2,)")
         result = self.episodes.step(action[None, None, :])

@@ -23,7 +23,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from formation_env.episode import EnvConfig, FormationEpisodes, resolve
+from formation_env.episode import EnvConfig, FormationEpisodes, real_actions, resolve
 from formation_env.scenario import Scenario
 
 
@@ -54,7 +54,7 @@ class FormationVecEnv(VecEnv):
         return observations.reshape(self.num_envs, -1)
 
     def step_async(self, actions: np.ndarray) -> None:
-        actions = np.asarray(actions, dtype=float)
+        actions = real_actions(actions, "the VecEnv's slots")
         if actions.shape != (self.num_envs, 2):
             raise ValueError(f"actions shape {actions.shape} != ({self.num_envs}, 2)")
         self._actions = actions.reshape(self.num_formations, self.followers, 2)
@@ -125,10 +125,14 @@ def make_vec_env(
 ) -> FormationVecEnv:
     """An SB3 VecEnv of ``num_formations`` formations (B·F slots); overrides as for
     ``parallel_env`` (Scenario fields and EnvConfig fields)."""
-    if not isinstance(num_formations, int) or num_formations < 1:
+    if (
+        isinstance(num_formations, bool)
+        or not isinstance(num_formations, int | np.integer)
+        or num_formations < 1
+    ):
         raise ValueError(f"num_formations = {num_formations!r} must be a positive integer")
     resolved, config = resolve(scenario, overrides)
-    venv = FormationVecEnv(resolved, num_formations, config)
+    venv = FormationVecEnv(resolved, int(num_formations), config)
     if seed is not None:
         venv.seed(seed)
     return venv
