@@ -19,6 +19,7 @@ SMC's C and K are set by hand. Derivations, budget modes, results: docs/sliding_
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -242,8 +243,9 @@ def design_itvsmc(
         initial_drift: (..., 2) F at t = 0 from the leader's broadcast (m/s, rad/s).
         speed_bound, turn_rate_bound: u1max (m/s), u2max (rad/s).
         follower_offset, leader_offset: L_F, L_L (m). control_dt: Δt (s).
-        initial_bearing: (...) ψ0 (rad); needed with ``initial_leader="bounds"`` (the
-            default), whose t = 0 cap covers every first command the leader may send.
+        initial_bearing: (...) ψ0 (rad); needed with ``initial_leader="bounds"``, whose
+            t = 0 cap covers every first command the leader may send (the default,
+            "first_command", is completed by the ITVSMC policy at its first step).
 
     Returns:
         ``A``, ``B``, ``C``, ``t_f``, ``K``, ``Phi`` as (..., 2) arrays (channel 1 = l,
@@ -441,9 +443,9 @@ class ITVSMC(_SlidingMode):
 
     Keyword arguments are the fields of :class:`ITVSMCDesign` (bounds, leader bounds,
     ``disturbance_bound``, ``margin``, ``budget``, ``switch_ratio``, ``max_surface_gain``,
-    ``reaching_gain``, ``boundary_ratio``). After ``reset``, ``parameters()`` gives the computed
-    A_i, B_i, C_i, t_fi, K_i, Φ_i per follower and ``design_details`` the assumed l range and
-    the caps on C.
+    ``reaching_gain``, ``boundary_ratio``, ``initial_leader``). After ``reset``,
+    ``parameters()`` gives the computed A_i, B_i, C_i, t_fi, K_i, Φ_i per follower and
+    ``design_details`` the assumed l range and the caps on C.
     """
 
     name = "itvsmc"
@@ -460,14 +462,17 @@ class ITVSMC(_SlidingMode):
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         shape = view.distance.shape
-        if mask is None or getattr(self, "_pending", np.zeros(0)).shape != shape[:1]:
+        initial = getattr(self, "_initial", None)
+        if mask is None or initial is None or initial["distance"].shape != shape:
             self._pending = np.zeros(shape[0], dtype=bool)
             self._initial = {k: np.zeros((*shape, 2) if k == "error" else shape)
                              for k in ("error", "distance", "gamma", "bearing")}  # fmt: skip
         super().reset(view, mask)
 
     def act(self, view: FormationView) -> np.ndarray:
-        if self._integral is not None and self._pending.any():
+        if self._integral is None or self._integral.shape != (*view.distance.shape, 2):
+            self.reset(view)  # a new batch shape: design afresh (as _SlidingMode.act would)
+        if self._pending.any():
             first = np.flatnonzero(self._pending & (view.time > self._start))
             if first.size:  # the leader's first command is in this view's broadcast
                 self._tighten(view, first)
@@ -484,12 +489,23 @@ class ITVSMC(_SlidingMode):
         start = {k: v[index] for k, v in self._initial.items()}
         drift = leader_drift(v_lead, w_lead, start["bearing"], start["distance"], view.offset)
         margin = self.design.margin
-        cap = initial_cap(
-            start["error"], start["distance"], start["gamma"], drift,
-            switch_ratio=self.design.switch_ratio,
-            bounds=(margin * float(self._bounds[0]), margin * float(self._bounds[1])),
-            follower_offset=view.offset,
-        )  # fmt: skip
+        try:
+            cap = initial_cap(
+                start["error"], start["distance"], start["gamma"], drift,
+                switch_ratio=self.design.switch_ratio,
+                bounds=(margin * float(self._bounds[0]), margin * float(self._bounds[1])),
+                follower_offset=view.offset,
+            )  # fmt: skip
+        except ValueError:
+            # The leader's first command alone needs more than margin × the bounds: no C can
+            # help now (initial_leader="bounds" refuses such a design at reset); keep the design
+            # rather than stop the episode, and say so once.
+            warnings.warn(
+                "itvsmc: the leader's first command alone exceeds margin × the bounds; the "
+                "t = 0 cap cannot cover it (use initial_leader='bounds' to refuse at reset)",
+                stacklevel=3,
+            )
+            return
         p = self._params
         c = np.minimum(p["C"][index][..., 0], cap)
         t_f = self.design.switch_ratio / c

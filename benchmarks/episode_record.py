@@ -40,6 +40,13 @@ def _actions(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     return rng.uniform(-1.2, 1.2, shape)
 
 
+def _terms(info: dict) -> list[float]:
+    """An agent's reward terms, in order (a nested dict before 0.2, flat reward_* keys since)."""
+    if "reward_terms" in info:
+        return list(info["reward_terms"].values())
+    return [v for k, v in info.items() if k.startswith("reward_")]
+
+
 def record_parallel(name: str, scenario: str, overrides: dict, steps: int) -> dict:
     from formation_env import parallel_env
 
@@ -60,9 +67,10 @@ def record_parallel(name: str, scenario: str, overrides: dict, steps: int) -> di
         out["reward"].append(np.array([rew[a] for a in agents]))
         out["done"].append(np.array([term[a] for a in agents] + [trunc[a] for a in agents]))
         out["procrustes"].append(np.array([info[a]["procrustes"] for a in agents]))
-        out["terms"].append(np.array([list(info[a]["reward_terms"].values()) for a in agents]))
+        out["terms"].append(np.array([_terms(info[a]) for a in agents]))
         reason = info[agents[0]]["termination"]
-        out.setdefault("termination", []).append(np.array([REASONS.index(reason)]))
+        code = reason if isinstance(reason, int) else REASONS.index(reason)  # a name before 0.2
+        out.setdefault("termination", []).append(np.array([code]))
     return {f"{name}/parallel/{k}": np.concatenate([np.ravel(v) for v in vals])
             for k, vals in out.items() if vals}  # fmt: skip
 

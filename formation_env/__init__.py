@@ -6,13 +6,14 @@ environment faces import their dependencies lazily. With gymnasium installed, im
 package registers ``formation_env/Follower-v0``.
 """
 
+from formation_env.outcome import TERMINATION_NAMES
 from formation_env.params import InnerLoopParams, RobotParams, SimParams, TractionParams
 from formation_env.presets import available as available_scenarios
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import FollowerStart, Friction, FrictionPatch, Randomization, Scenario
 from formation_env.sim import BatchSim
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 
 def _register() -> None:
@@ -63,6 +64,7 @@ __all__ = [
     "RobotParams",
     "Scenario",
     "SimParams",
+    "TERMINATION_NAMES",
     "TractionParams",
     "available_scenarios",
     "get_scenario",

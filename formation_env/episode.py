@@ -18,6 +18,7 @@ from numba import njit
 from formation_env import hooks, measure, observation_spec, outcome
 from formation_env import reward as reward_module
 from formation_env.compiled_call import FixedTypes
+from formation_env.geometry import wrap_angle
 from formation_env.measure import finite
 from formation_env.observe import (
     FormationView,
@@ -136,8 +137,9 @@ def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str
     scenario_fields = {f.name for f in fields(Scenario)}
     unknown = sorted(set(overrides) - scenario_fields - set(CONFIG_FIELDS) - {"max_cycles"})
     if unknown:
-        raise UnknownOptionError(
-            f"unknown option(s) {unknown}; valid scenario fields: {sorted(scenario_fields)}; "
+        raise UnknownOptionError(  # Python's wording: libraries match it (TorchRL's GymEnv)
+            f"got an unexpected keyword argument {unknown[0]!r} (unknown option(s) {unknown}); "
+            f"valid scenario fields: {sorted(scenario_fields)}; "
             f"valid env options: {sorted(CONFIG_FIELDS)}; max_cycles (episode length in steps)"
         )
     config = {k: v for k, v in overrides.items() if k in CONFIG_FIELDS}
@@ -161,8 +163,10 @@ def resolve(scenario: str | Scenario, overrides: dict[str, Any]) -> tuple[Scenar
             isinstance(max_cycles, int | np.integer) and 1 <= max_cycles <= 10**9
         ):
             raise ValueError(f"max_cycles = {max_cycles!r} is outside [1, 1e9] (env steps)")
-        length = int(max_cycles) * resolved.sim.control_dt
-        if "episode_length" in changes and changes["episode_length"] != length:
+        dt = resolved.sim.control_dt
+        length = int(max_cycles) * dt
+        given = changes.get("episode_length")
+        if given is not None and int(round(given / dt)) != int(max_cycles):  # in steps
             raise ValueError(
                 f"max_cycles = {max_cycles} and episode_length = {changes['episode_length']!r} "
                 "disagree: give one of them"
@@ -205,29 +209,42 @@ class StepResult(NamedTuple):
     terminated: np.ndarray  # (B,) bool
     truncated: np.ndarray  # (B,) bool
     info: dict[str, Any]  # batched: procrustes (B,), distance_error, bearing_error (B, F),
-    # reward_terms {term: (B, F)}, termination (list of B reasons or None), time (B,)
+    # reward_terms {term: (B, F)}, termination (B,) int code (TERMINATION_NAMES), time (B,)
 
 
 def follower_infos(info: dict[str, Any], formation: int = 0) -> list[dict[str, Any]]:
     """One formation's per-follower info dicts from a batched ``StepResult.info``: d_P, own
-    e_l and e_ψ, the reward terms, the termination reason and the time (plain floats)."""
+    e_l and e_ψ, each reward term as ``reward_<name>`` (see :func:`reward_terms_of`), the
+    termination code (an int: 0 none, 1 diverged,
+    2 collision, 3 formation_broken; ``formation_env.TERMINATION_NAMES[code]`` is its name) and
+    the time — plain numbers only, so that tensor libraries (TorchRL, RLlib) can spec them."""
     terms = info["reward_terms"].array[formation].tolist()
     distance = info["distance_error"][formation].tolist()
     bearing = info["bearing_error"][formation].tolist()
     procrustes, time = float(info["procrustes"][formation]), float(info["time"][formation])
-    reason = info["termination"][formation]
-    names = info["reward_terms"].names
+    reason = int(info["termination"][formation])
+    keys = [REWARD_PREFIX + name for name in info["reward_terms"].names]
     return [
         {
             "procrustes": procrustes,
             "distance_error": e_l,
             "bearing_error": e_psi,
-            "reward_terms": dict(zip(names, row)),  # noqa: B905 (K and K; strict costs)
             "termination": reason,
             "time": time,
+            **dict(zip(keys, row)),  # noqa: B905 (K and K; strict costs)
         }
         for e_l, e_psi, row in zip(distance, bearing, terms)  # noqa: B905 (F each)
     ]
+
+
+REWARD_PREFIX = "reward_"
+"""A per-agent info holds each reward term under ``REWARD_PREFIX + name`` (flat numbers)."""
+
+
+def reward_terms_of(info: dict[str, Any]) -> dict[str, float]:
+    """{term name: value} of one agent's info dict (the ``reward_<name>`` entries)."""
+    n = len(REWARD_PREFIX)
+    return {k[n:]: v for k, v in info.items() if k.startswith(REWARD_PREFIX)}
 
 
 class FormationEpisodes:
@@ -271,9 +288,13 @@ class FormationEpisodes:
         self.leader = baselines.make(leader_name, scenario=scenario)
         self.leader.check_plant(scenario.plant)
         followers = scenario.num_followers
-        self.learners = np.arange(followers) if learners is None else np.asarray(learners, np.int64)
-        if self.learners.size == 0 or not set(self.learners.tolist()) <= set(range(followers)):
-            raise ValueError(f"learners = {learners!r}: follower indices in [0, {followers})")
+        self.learners = np.arange(followers) if learners is None else np.array(learners, np.int64)
+        chosen = self.learners.tolist()
+        if not chosen or not set(chosen) <= set(range(followers)) or len(set(chosen)) < len(chosen):
+            raise ValueError(
+                f"learners = {learners!r}: distinct follower indices in [0, {followers})"
+            )
+        self.learners.setflags(write=False)  # the compiled step indexes with it
         self.teammates = None
         if self.learners.size < followers:
             self.teammates = baselines.make(teammates or "lpsi_io")
@@ -445,10 +466,28 @@ class FormationEpisodes:
         index = np.arange(self.batch_size) if mask is None else np.flatnonzero(mask)
         return self._push(self._measure(), reset_index=index)
 
+    def reset_info(self) -> dict[str, Any]:
+        """The batched info of the current (just reset) view, with the keys of a step's info:
+        d_P, the learners' errors, zero reward terms, termination code 0, the time — so that
+        libraries that spec infos from ``reset`` (TorchRL) see every key a step reports."""
+        view = self.view
+        learners = self.learners
+        terms = np.zeros((self.batch_size, self.num_followers, len(self.reward_names)))
+        return {
+            "procrustes": self.sim.shape_distortion(),
+            "distance_error": (view.distance - view.desired_distance)[:, learners],
+            "bearing_error": wrap_angle(view.bearing - view.desired_bearing)[:, learners],
+            "reward_terms": reward_module.RewardTerms(terms, self.reward_names),
+            "termination": np.zeros(self.batch_size, dtype=np.int64),
+            "time": self.sim.time,
+        }
+
     def check_actions(self, actions: np.ndarray, names: list[str] | None = None) -> np.ndarray:
         """(B, F, 2) float actions; NaN/inf raise ``ValueError`` naming the agent, values that
         are not real numbers ``ActionTypeError``."""
         actions = real_actions(actions, "the followers" if names is None else ", ".join(names))
+        # C order: the compiled post-step call is typed once for C-contiguous actions
+        actions = np.ascontiguousarray(actions)
         expected = (self.batch_size, self.num_followers, 2)
         if actions.shape != expected:
             raise ValueError(f"actions shape {actions.shape} != {expected}")
@@ -518,16 +557,12 @@ class FormationEpisodes:
         observations = self._push(observations)
         if config.extra_rewards and not self._finish:
             terms, rewards = self._extra_rewards(terms, rewards, computed=fused)
-        codes = code.tolist()
-        termination: list[str | None] = [None] * self.batch_size
-        if any(codes):
-            termination = [outcome.TERMINATION_NAMES[c] for c in codes]
         info = {
             "procrustes": procrustes,
             "distance_error": distance_error,
             "bearing_error": bearing_error,
             "reward_terms": reward_module.RewardTerms(terms, self.reward_names),
-            "termination": termination,
+            "termination": code,  # (B,) int codes: outcome.TERMINATION_NAMES[code]
             "time": sim.time,
         }
         truncated = sim.steps >= self._max_steps

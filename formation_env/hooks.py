@@ -19,14 +19,14 @@ control step, for EVERY follower of every formation (the env keeps the learners'
   named ``name`` (``name_0 …`` when ``size > 1``), finite-clipped like the rest.
 - :class:`RewardTerm`: ``function(view) → (B, F)``, already weighted and signed; added to each
   follower's reward (``team_reward``: the followers' mean) and reported under ``name`` in
-  ``info["reward_terms"]``.
+  ``info["reward_<name>"]``.
 
 With ``compiled=True`` the function is a numba ``@njit`` function with the compiled signature
 ``function(sim, motion, errors, out)`` — ``sim`` a :class:`formation_env.sim.SimArrays`, the
 measurement buffers of :mod:`formation_env.measure` and the output to fill, (B, F, size) or
 (B, F) — and it is FUSED into the env's one compiled call after the physics (one compiled
 step per env, built when the env is constructed: a compile of a few seconds, no per-step
-dispatch). docs/environment.md shows both kinds and benchmarks/env.py what each costs a step.
+dispatch). docs/extending.md shows both kinds and benchmarks/hooks.py what each costs a step.
 """
 
 from __future__ import annotations

@@ -30,8 +30,8 @@ from formation_env.reward import BROKEN_DISTANCE_WHEN_OFF, REWARD_TERMS, terms_k
 
 NO_TERMINATION, DIVERGED, COLLISION, FORMATION_BROKEN = 0, 1, 2, 3
 """Termination codes of :func:`step_outcome`; where several apply the first wins."""
-TERMINATION_NAMES = (None, "diverged", "collision", "formation_broken")
-"""``info["termination"]`` of each code."""
+TERMINATION_NAMES = ("none", "diverged", "collision", "formation_broken")
+"""The name of each termination code (``info["termination"]`` is the code, an int)."""
 
 
 EPISODE_LIMITS = np.dtype(

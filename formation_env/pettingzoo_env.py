@@ -83,7 +83,7 @@ class FormationParallelEnv(ParallelEnv):
     Per follower j and step: −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² with d_P the formation's
     size-and-shape Procrustes distance (m) and u the normalised action; defaults
     w_p = 1, w_l = 0.5, w_ψ = 0.5, w_u = 0.01 (``reward=RewardWeights(...)``);
-    ``team_reward=True`` gives every follower the mean. ``info["reward_terms"]`` has each term,
+    ``team_reward=True`` gives every follower the mean. ``info["reward_<term>"]`` has each term,
     including ``termination``: on a terminating step −w_p·D·(steps left), D the broken-formation
     distance (10 m when off), so that ending an episode early never pays
     (``RewardWeights.termination`` scales it; 0 switches it off).
@@ -95,7 +95,9 @@ class FormationParallelEnv(ParallelEnv):
     Truncation after the scenario's ``max_steps``. Termination (all agents) when the formation
     is broken (d_P above ``formation_broken_distance``, default 10 m), on collision (robot discs
     of ``collision_radius`` overlap), or on numerical divergence; ``info["termination"]`` says
-    which ("formation_broken", "collision", "diverged"; None otherwise).
+    which as an int code — 0 none, 1 diverged, 2 collision, 3 formation_broken
+    (``formation_env.TERMINATION_NAMES[code]``): infos hold numbers only, so TorchRL and RLlib
+    can spec them.
 
     ## Arguments
     ``parallel_env(scenario="paper_b_mu03", render_mode=None, **overrides)``: a preset name, a
@@ -120,7 +122,8 @@ class FormationParallelEnv(ParallelEnv):
     (or ``set_attr`` on the VecEnv) raises ``AttributeError``; build a new env instead.
 
     ## Version History
-    - v0: initial version.
+    - v0: initial version. Since 0.2: ``info["termination"]`` is an int code (it was a name or
+      None); unknown options raise ``UnknownOptionError`` (a TypeError and a ValueError).
     """
 
     metadata = {
@@ -176,9 +179,7 @@ class FormationParallelEnv(ParallelEnv):
         observations = self.episodes.reset(seed=seed)[0]
         self.agents = list(self.possible_agents)
         self._rendering.reset()
-        infos = {
-            a: {"procrustes": float(self.episodes.sim.shape_distortion()[0])} for a in self.agents
-        }
+        infos = dict(zip(self.agents, follower_infos(self.episodes.reset_info()), strict=True))
         return {a: observations[j] for j, a in enumerate(self.agents)}, infos
 
     def step(self, actions: dict[str, np.ndarray]):
@@ -230,7 +231,14 @@ class FormationParallelEnv(ParallelEnv):
         """The global state: every robot's plant state, leader first, flattened (SI units)."""
         return self.episodes.sim.state[0].reshape(-1).astype(np.float32)
 
-    def render(self) -> np.ndarray | None:
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """A frame per ``render_mode``. ``mode`` (optional, positional) must equal the env's
+        ``render_mode`` when given: wrappers such as RLlib's ``ParallelPettingZooEnv`` pass
+        it; to switch modes, build the env with another ``render_mode``."""
+        if mode is not None and mode != self.render_mode:
+            raise ValueError(
+                f"render({mode!r}): this env was built with render_mode={self.render_mode!r}"
+            )
         return self._rendering.render(self.episodes.sim)
 
     def close(self) -> None:

@@ -40,7 +40,7 @@ class RewardWeights:
 
 
 REWARD_TERMS = tuple(f.name for f in fields(RewardWeights))
-"""The built-in reward terms, one per weight, in the order of ``info["reward_terms"]``."""
+"""The built-in reward terms, one per weight, in the batched ``info["reward_terms"]`` order."""
 PROCRUSTES, DISTANCE, BEARING, EFFORT, TERMINATION = (REWARD_TERMS.index(n) for n in (
     "procrustes", "distance", "bearing", "effort", "termination"))  # fmt: skip
 REWARD_RECORD = np.dtype([(name, "f8") for name in REWARD_TERMS] + [("team", "?")])

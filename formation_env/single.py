@@ -34,14 +34,15 @@ class FollowerEnv(gym.Env):
     ``formation_env.observation_spec``).
 
     ## Rewards
-    −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² of this follower (``info["reward_terms"]``).
+    −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖² of this follower (``info["reward_<term>"]``).
 
     ## Starting State
     The scenario's initial poses (randomised per reset where the scenario says so).
 
     ## Episode End
     Truncation at the scenario's episode length; termination when the formation is broken, on
-    collision or on divergence (``info["termination"]``).
+    collision or on divergence (``info["termination"]``: an int code, names in
+    ``formation_env.TERMINATION_NAMES``).
 
     ## Arguments
     ``scenario`` (preset name, file or Scenario), ``follower`` (index into the followers),
@@ -55,7 +56,8 @@ class FollowerEnv(gym.Env):
     ``UnknownOptionError`` (a ``TypeError`` and a ``ValueError``).
 
     ## Version History
-    - v0: initial version.
+    - v0: initial version. Since 0.2: ``info["termination"]`` is an int code (it was a name or
+      None).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
@@ -94,7 +96,7 @@ class FollowerEnv(gym.Env):
         self._seeded = True
         observations = self.episodes.reset(seed=seed)
         self._rendering.reset()
-        return observations[0, 0], {"procrustes": float(self.episodes.sim.shape_distortion()[0])}
+        return observations[0, 0], follower_infos(self.episodes.reset_info())[0]
 
     def step(self, action: np.ndarray):
         action = real_actions(action, "the follower")

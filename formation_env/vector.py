@@ -70,7 +70,7 @@ class FormationVecEnv(VecEnv):
         self.last_info = info  # batched arrays, reward terms included (see the docstring)
         # One small dict per slot (SB3 wants a list): Python scalars made once with tolist().
         procrustes = np.repeat(info["procrustes"], self.followers).tolist()
-        termination = [reason for reason in info["termination"] for _ in range(self.followers)]
+        termination = np.repeat(info["termination"], self.followers).tolist()
         infos = [
             {"procrustes": p, "termination": t}
             for p, t in zip(procrustes, termination, strict=True)

@@ -22,4 +22,4 @@ def test_extending_examples_run_and_print_what_the_page_says():
     env = namespace["env"]  # the second block's env, with the compiled reward term
     env.reset(seed=0)
     _, _, _, _, infos = env.step({a: [0.0, 0.0] for a in env.agents})
-    assert infos["follower_0"]["reward_terms"]["spin"] <= 0.0
+    assert infos["follower_0"]["reward_spin"] <= 0.0

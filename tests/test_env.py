@@ -6,6 +6,8 @@ import pytest
 from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, state_test
 
 import formation_env.pettingzoo_env as env_module
+from formation_env import TERMINATION_NAMES
+from formation_env.episode import reward_terms_of
 from formation_env.pettingzoo_env import env, parallel_env
 
 FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
@@ -97,12 +99,12 @@ def test_terminating_early_never_pays():
         _, rewards, terminations, _, infos = e.step({a: np.ones(2) for a in e.agents})
         if any(terminations.values()):
             break
-    assert infos["follower_0"]["termination"] == "formation_broken"
+    assert TERMINATION_NAMES[infos["follower_0"]["termination"]] == "formation_broken"
     left = e.episodes.scenario.max_steps - e.episodes.sim.steps[0]
     assert left > 0
     for agent in e.possible_agents:
-        assert infos[agent]["reward_terms"]["termination"] == pytest.approx(-1.0 * 0.5 * left)
-        assert rewards[agent] == pytest.approx(sum(infos[agent]["reward_terms"].values()))
+        assert infos[agent]["reward_termination"] == pytest.approx(-1.0 * 0.5 * left)
+        assert rewards[agent] == pytest.approx(sum(reward_terms_of(infos[agent]).values()))
 
 
 def test_rewards_are_the_sum_of_their_terms_and_non_positive():
@@ -110,7 +112,7 @@ def test_rewards_are_the_sum_of_their_terms_and_non_positive():
     e.reset(seed=0)
     _, rewards, _, _, infos = e.step({a: np.array([0.3, -0.2]) for a in e.agents})
     for agent, reward in rewards.items():
-        terms = infos[agent]["reward_terms"]
+        terms = reward_terms_of(infos[agent])
         assert reward == pytest.approx(sum(terms.values()))
         assert set(terms) == {"procrustes", "distance", "bearing", "effort", "termination"}
         assert terms["effort"] == pytest.approx(-0.01 * (0.3**2 + 0.2**2))
@@ -134,7 +136,7 @@ def test_termination_reasons(overrides, reason):
     e.reset(seed=0)
     _, _, terminations, truncations, infos = e.step({a: np.zeros(2) for a in e.agents})
     assert all(terminations.values()) and not any(truncations.values())
-    assert infos["follower_0"]["termination"] == reason
+    assert TERMINATION_NAMES[infos["follower_0"]["termination"]] == reason
     assert e.agents == []
 
 
@@ -145,7 +147,8 @@ def test_divergence_terminates_with_finite_observations():
     e.reset(seed=0)
     e.episodes.sim.params[0, 1, MASS] = np.nan  # a numerical fault
     obs, _, terminations, _, infos = e.step({a: np.zeros(2) for a in e.agents})
-    assert infos["follower_0"]["termination"] == "diverged" and all(terminations.values())
+    assert infos["follower_0"]["termination"] == TERMINATION_NAMES.index("diverged")
+    assert all(terminations.values())
     assert all(np.isfinite(o).all() for o in obs.values())
 
 

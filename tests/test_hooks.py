@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from formation_env import make_vec_env, parallel_env
+from formation_env.episode import reward_terms_of
 from formation_env.hook_examples import COMPILED, NUMPY, own_motion, spin, spin_compiled
 from formation_env.hooks import ObservationTerm, RewardTerm
 
@@ -41,15 +42,16 @@ def test_numpy_hooks_append_entries_and_add_reward_terms():
             np.testing.assert_array_equal(obs_h[agent][:-1], obs_b[agent])  # built-ins unchanged
             if rew_b is None:
                 continue
-            term = info_h[agent]["reward_terms"]["spin"]
+            term = info_h[agent]["reward_spin"]
             assert term <= 0.0
             assert rew_h[agent] == pytest.approx(rew_b[agent] + term, abs=1e-12)
-            assert set(info_h[agent]["reward_terms"]) == {*info_b[agent]["reward_terms"], "spin"}
+            names = set(reward_terms_of(info_h[agent]))
+            assert names == {*reward_terms_of(info_b[agent]), "spin"}
     last = hooked[-1][0]
     for j, agent in enumerate(env.possible_agents):  # the entry is what the hook computes
         expected = view.forward_speed[0, j + 1] - view.leader_speed[0]
         assert last[agent][-1] == pytest.approx(expected, rel=1e-6)
-        assert hooked[-1][2][agent]["reward_terms"]["spin"] == pytest.approx(
+        assert hooked[-1][2][agent]["reward_spin"] == pytest.approx(
             -0.1 * abs(view.turn_rate[0, j + 1])
         )
 
@@ -86,7 +88,7 @@ def test_team_reward_adds_the_mean_of_the_extra_terms():
     _, rewards, infos = rows[-1]
     values = list(rewards.values())
     assert values[0] == pytest.approx(values[1])
-    totals = [sum(infos[a]["reward_terms"].values()) for a in env.possible_agents]
+    totals = [sum(reward_terms_of(infos[a]).values()) for a in env.possible_agents]
     assert values[0] == pytest.approx(np.mean(totals))
 
 
@@ -175,3 +177,12 @@ def test_ppo_trains_on_a_hooked_observation_and_reward():
     with pytest.raises(ValueError, match="numpy twin"):
         LearnedPolicy(model, {"action_type": "unicycle"}, extra_observations=(
             ObservationTerm("s", spin_compiled, compiled=True),))  # fmt: skip
+
+
+def test_formation_train_refuses_hooks_it_cannot_record(tmp_path):
+    from train.config import TrainConfig
+    from train.run import train
+
+    config = TrainConfig.from_dict({"out": str(tmp_path), "env": dict(NUMPY)})
+    with pytest.raises(ValueError, match="cannot record"):
+        train(config)

@@ -78,3 +78,19 @@ def test_first_command_mode_leaves_table_1_designs_unchanged():
 def test_initial_leader_is_checked():
     with pytest.raises(ValueError, match="itvsmc.initial_leader"):
         ITVSMC(initial_leader="frobnicate")
+
+
+def test_batch_shape_change_and_an_infeasible_first_command_do_not_crash():
+    from formation_env.observe import formation_view
+    from formation_env.sim import BatchSim
+
+    scenario = presets.get("paper_a_case1")
+    policy = ITVSMC()
+    two = formation_view(BatchSim(scenario, 2))
+    policy.reset(two)
+    policy.act(two)
+    assert policy.act(formation_view(BatchSim(scenario, 3))).shape == (3, 3, 2)
+    leader = baselines.make(scenario.leader_policy, scenario=scenario)
+    tight = ITVSMC(budget="initial", speed_bound=0.3)  # the first command alone is too much
+    with pytest.warns(UserWarning, match="first command alone exceeds"):
+        rollout(scenario, leader, tight, steps=3, record_every=10**9)

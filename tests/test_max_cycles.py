@@ -67,3 +67,8 @@ def test_max_cycles_is_checked():
     with pytest.raises(ValueError, match="disagree"):
         parallel_env("paper_b_mu07", max_cycles=10, episode_length=5.0)
     assert _parallel_steps(max_cycles=10, episode_length=0.2, **FAST) == 10  # consistent
+
+
+def test_max_cycles_and_episode_length_compare_in_steps():
+    e = parallel_env("paper_b_mu07", max_cycles=9, episode_length=0.009)  # 9 × 1 ms: agree
+    assert e.scenario.max_steps == 9

@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
 import formation_env  # noqa: F401 (registers formation_env/Follower-v0)
+from formation_env.episode import reward_terms_of
 
 KW = {"scenario": "paper_b_mu07", "sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
 
@@ -46,7 +47,7 @@ def test_the_other_followers_are_scripted_and_the_learner_is_the_one_asked_for()
     assert obs[0] == pytest.approx(view.distance[0, 1] - 5.0, abs=1e-5)
     assert env.episodes.sim.action_types == ("torque", "torque", "torque")
     _, reward, terminated, truncated, info = env.step(np.zeros(2))
-    assert reward == pytest.approx(sum(info["reward_terms"].values()))
+    assert reward == pytest.approx(sum(reward_terms_of(info).values()))
     with pytest.raises(ValueError, match="follower"):
         gym.make("formation_env/Follower-v0", follower=2, **KW)
 

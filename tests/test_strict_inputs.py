@@ -53,3 +53,22 @@ def test_dropped_envs_are_freed():
         del env
     gc.collect()
     assert [r() for r in refs] == [None] * 4
+
+
+def test_column_ordered_actions_score_like_c_ordered_ones():
+    """The compiled step is typed for C-ordered actions once; a Fortran-ordered array must not
+    be read with C strides (the effort term would be wrong)."""
+    from formation_env.episode import FormationEpisodes
+    from formation_env.presets import get
+
+    episodes = FormationEpisodes(get("paper_b_mu07"), 3)
+    episodes.reset(seed=0)
+    episodes.step(np.zeros((3, 2, 2)))
+    actions = np.asfortranarray(np.random.default_rng(0).uniform(-1, 1, (3, 2, 2)))
+    result = episodes.step(actions)
+    expected = -0.01 * (actions**2).sum(axis=-1)
+    np.testing.assert_allclose(result.info["reward_terms"]["effort"], expected, rtol=1e-12)
+    with pytest.raises(ValueError, match="distinct follower indices"):
+        FormationEpisodes(get("paper_b_mu07"), 1, learners=[0, 0])
+    with pytest.raises(ValueError):
+        episodes.learners[0] = 1  # read-only: the compiled step indexes with it

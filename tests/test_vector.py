@@ -4,7 +4,7 @@ the parallel env, PPO runs."""
 import numpy as np
 import pytest
 
-from formation_env import make_vec_env, parallel_env
+from formation_env import TERMINATION_NAMES, make_vec_env, parallel_env
 from formation_env.params import MASS
 
 FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
@@ -28,7 +28,7 @@ def test_time_out_and_termination_in_the_same_step_and_other_formations_untouche
     _fault(venv, 2)  # formation 2 terminates at step 3 and restarts
     obs, _, dones, infos = venv.step(zeros)
     assert dones.tolist() == [False, False, False, False, True, True]
-    assert infos[4]["TimeLimit.truncated"] is False and infos[4]["termination"] == "diverged"
+    assert infos[4]["TimeLimit.truncated"] is False and infos[4]["termination"] == 1  # diverged
     _heal(venv, 2)
     assert venv.episodes.sim.steps.tolist() == [3, 3, 0]
     obs, _, dones, _ = venv.step(zeros)  # step 4
@@ -37,7 +37,12 @@ def test_time_out_and_termination_in_the_same_step_and_other_formations_untouche
     obs, rewards, dones, infos = venv.step(zeros)
     assert dones.tolist() == [True, True, True, True, False, False]
     assert [infos[k]["TimeLimit.truncated"] for k in range(4)] == [True, True, False, False]
-    assert [infos[k]["termination"] for k in range(4)] == [None, None, "diverged", "diverged"]
+    assert [TERMINATION_NAMES[infos[k]["termination"]] for k in range(4)] == [
+        "none",
+        "none",
+        "diverged",
+        "diverged",
+    ]
     for k in range(4):
         terminal = infos[k]["terminal_observation"]
         assert terminal.shape == venv.observation_space.shape

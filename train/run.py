@@ -73,6 +73,13 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
     ``config.timesteps``); returns the summary written to ``summary.json``."""
     import yaml
 
+    hooked = sorted({"extra_observations", "extra_rewards"} & set(config.env))
+    if hooked:
+        raise ValueError(
+            f"TrainConfig.env: {hooked} hold Python functions, which a saved config and model "
+            "cannot record; train a hooked env through the Python API (make_vec_env(..., "
+            "extra_observations=...) and SB3 directly: docs/extending.md)"
+        )
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     base = make_vec_env(config.scenario, config.num_formations, seed=config.seed, **config.env)
