@@ -6,6 +6,10 @@ environment faces import their dependencies lazily. With gymnasium installed, im
 package registers ``formation_env/Follower-v0``.
 """
 
+from formation_env import cache_guard
+
+cache_guard.run()  # before any compiled module loads: never run stale machine code
+
 from formation_env.outcome import TERMINATION_NAMES
 from formation_env.params import InnerLoopParams, RobotParams, SimParams, TractionParams
 from formation_env.presets import available as available_scenarios

@@ -23,7 +23,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     failed = [k for k, v in {**results.get("checks_b", {}), **results.get("checks_a", {})}.items()
               if not v.get("passed", True)]  # fmt: skip
     if failed:
-        print(f"SPEC §6 checks failed: {failed}", file=sys.stderr)
+        print(f"reproduction criteria failed (docs/reproduction.md): {failed}", file=sys.stderr)
         return 1
     return 0
 
@@ -47,7 +47,7 @@ def _baselines(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("reproduce", help="run the papers' reference experiments (SPEC §6)")
+    rep = sub.add_parser("reproduce", help="run the papers' reference experiments")
     rep.add_argument("paper", nargs="?", default="paper-b", choices=["paper-a", "paper-b", "all"])
     rep.add_argument("--out", default="results", help="output folder (default: results/)")
     rep.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")

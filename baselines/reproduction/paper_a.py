@@ -687,10 +687,10 @@ def assemble(raw: dict[str, dict[str, Any]]) -> dict[str, Any]:
 def markdown(results: dict[str, Any]) -> list[str]:
     """Paper A's section of results.md."""
     lines = [
-        "## Paper A (SPEC §6, A1–A3)",
+        "## Paper A (A1–A3)",
         "",
         "| id | max abs s(0) | max abs s / Phi | max pre-clip v/3, omega/4 | "
-        "max mean abs e, 85–90 s | SPEC §6 check |",
+        "max mean abs e, 85–90 s | criterion |",
         "|---|---|---|---|---|---|",
     ]
     for key in ("A1", "A2"):

@@ -7,10 +7,10 @@ from typing import Any
 
 def _b_table(results: dict[str, Any]) -> list[str]:
     lines = [
-        "## Paper B (SPEC §6, B1–B4)",
+        "## Paper B (B1–B4)",
         "",
         "| id | set-up | corner peak d_P (m) at t (s), 4–10 s | max d_P (m) | d_P(15) | "
-        "d_P(20) | d_P(25) | diverged | SPEC §6 check |",
+        "d_P(20) | d_P(25) | diverged | criterion |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     checks = results.get("checks_b", {})

@@ -1,0 +1,62 @@
+"""The compiled cache cannot go stale: any source change clears it before anything loads."""
+
+import os
+
+from formation_env import cache_guard
+
+
+def _package(tmp_path, name="pkg"):
+    root = tmp_path / "src" / name
+    (root / "sub" / "__pycache__").mkdir(parents=True)
+    (root / "__pycache__").mkdir()
+    (root / "a.py").write_text("X = 1\n")
+    (root / "sub" / "b.py").write_text("Y = 2\n")
+    return root
+
+
+def _cache_files(root):
+    names = ("m.f-1.py311.nbi", "m.f-1.py311.1.nbc", "sub.g-3.py311.nbi")
+    files = [root / "__pycache__" / names[0], root / "__pycache__" / names[1],
+             root / "sub" / "__pycache__" / names[2]]  # fmt: skip
+    for path in files:
+        path.write_bytes(b"machine code")
+    bytecode = root / "__pycache__" / "a.cpython-311.pyc"  # not numba's: never touched
+    bytecode.write_bytes(b"pyc")
+    return files, bytecode
+
+
+def test_a_source_change_clears_every_cache_file_once(tmp_path):
+    root = _package(tmp_path)
+    files, bytecode = _cache_files(root)
+    stamp = root / "__pycache__"
+    assert cache_guard.guard([root], stamp)  # no stamp yet: a cache of unknown sources
+    assert not any(p.exists() for p in files) and bytecode.exists()
+    files, _ = _cache_files(root)
+    assert not cache_guard.guard([root], stamp)  # same sources: the cache stays
+    assert all(p.exists() for p in files)
+    (root / "sub" / "b.py").write_text("Y = 3\n")  # an edit in ANY file of the package
+    assert cache_guard.guard([root], stamp)
+    assert not any(p.exists() for p in files)
+
+
+def test_numba_cache_dir_mirror_is_cleared_and_nothing_else(tmp_path, monkeypatch):
+    root = _package(tmp_path)
+    user = tmp_path / "numba_cache"
+    mirror = user / root.resolve().relative_to(root.resolve().anchor)
+    mirror.mkdir(parents=True)
+    (mirror / "a.f-1.py311.nbi").write_bytes(b"x")
+    other = user / "someone_else"
+    other.mkdir()
+    (other / "z.f-1.py311.nbi").write_bytes(b"x")
+    monkeypatch.setitem(os.environ, "NUMBA_CACHE_DIR", str(user))
+    assert cache_guard.guard([root], root / "__pycache__")
+    assert not (mirror / "a.f-1.py311.nbi").exists()
+    assert (other / "z.f-1.py311.nbi").exists()
+
+
+def test_the_installed_packages_are_guarded():
+    roots = cache_guard.packages()
+    assert [r.name for r in roots][:1] == ["formation_env"]
+    assert (roots[0] / "__pycache__" / cache_guard.STAMP).read_text() == cache_guard.fingerprint(
+        roots
+    )
