@@ -1,4 +1,4 @@
-"""Scripted baseline controllers (SPEC §5), each a :class:`baselines.base.Policy`, by name.
+"""Scripted baseline controllers (docs/controllers.md), each a Policy, by name.
 
 >>> import baselines
 >>> sorted(baselines.available())[:3]

@@ -1,4 +1,4 @@
-"""The leader's dynamic path following (SPEC §5.1, paper B 4.1).
+"""The leader's dynamic path following (docs/controllers.md, paper B 4.1).
 
 Outputs: h1 = signed lateral distance of the leader's look-ahead point P from the active path
 segment (left positive), h2 = forward speed v0, driven to (0, v_d).
@@ -9,14 +9,14 @@ With the path's unit tangent t̂, normal n̂ and curvature κ at the closest poi
     h⃛1 = n̂·P⃛ − κ ṡ t̂·P̈ − κ [2 a ȧ/(1 − κ h1) + a² κ ḣ1/(1 − κ h1)²],  ȧ = t̂·P̈ + κ ṡ ḣ1
 (exact for lines and circles; terms in dκ/ds are neglected on other paths).
 
-- ``leader_io`` (model 1.2): h1 relative degree 2, h2 degree 1; ḧ1 = −k_v ḣ1 − k_p h1,
+- ``leader_io`` (the no-slip model): h1 relative degree 2, h2 degree 1; ḧ1 = −k_v ḣ1 − k_p h1,
   ḣ2 = −k_s (h2 − v_d).
-- ``leader_slip`` (model 1.3): one more derivative each; h⃛1 = −k_i ḧ1 − k_v ḣ1 − k_p h1,
+- ``leader_slip`` (the slip model): one more derivative each; h⃛1 = −k_i ḧ1 − k_v ḣ1 − k_p h1,
   ḧ2 = −k_1 ḣ2 − k_0 (h2 − v_d).
-Guards (SPEC §5.1): the decoupling determinant is ∝ cos(φ − θ_path) = n̂·n, exactly 0 when the
-L corner switches segments: it is floored at ``min_alignment`` in the decoupling matrix only
-(so the turn is always toward the new segment); the slip law inverts the traction gains in
-damped form; torques saturate at τ_max.
+Guards (docs/controllers.md): the decoupling determinant is ∝ cos(φ − θ_path) = n̂·n, exactly
+0 when the L corner switches segments: it is floored at ``min_alignment`` in the decoupling
+matrix only (so the turn is always toward the new segment); the slip law inverts the traction
+gains in damped form; torques saturate at τ_max.
 Segment switching: the next segment is taken when the look-ahead point's projection passes the
 end of the active one (``Path.advance``).
 """
@@ -130,7 +130,7 @@ def _io_torques(
     """LeaderIO's torques (B, 2) from the leader's channels of the motion buffer, per formation
     in scalar code; ``model`` = (M, I, Iw, r, b, d, L, τ_max). With L' = L + d:
     ḧ1 = [n̂·u, L' n̂·n] (v̇0, φ̈) + n̂·(v0 φ̇ n − L' φ̇² u) − κ a²/(1 − κ h1),  ḣ2 = v̇0;
-    (v̇0, φ̈) of model 1.2 = gain τ + drift (baselines.models.rigid_body_acceleration):
+    (v̇0, φ̈) of the no-slip model = gain τ + drift (baselines.models.rigid_body_acceleration):
     (M + 2Iw/r²) v̇0 = (τ1 + τ2)/r + M d φ̇²,  (I + M d² + 2Iw b²/r²) φ̈ = b(τ1 − τ2)/r − M d v0 φ̇."""
     mass, inertia, wheel_inertia, radius, half_axle, offset, look_ahead, torque_max = model
     arm = look_ahead + offset
@@ -162,7 +162,7 @@ def _io_torques(
 
 
 class LeaderSlip(_PathFollower):
-    """Slip-sensitive path following: third order in h1, second in v0, on model 1.3."""
+    """Slip-sensitive path following: third order in h1, second in v0, on the slip model."""
 
     name = "leader_slip"
     description = "dynamic path following, I/O linearisation on the slip model, known mu"

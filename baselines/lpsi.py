@@ -1,12 +1,12 @@
-"""Follower l-ψ control (SPEC §5.2, paper B 4.2; Desai, Ostrowski & Kumar 2001).
+"""Follower l-ψ control (docs/controllers.md, paper B 4.2; Desai, Ostrowski & Kumar 2001).
 
 Outputs z = (l, ψ) of each follower with respect to its direct leader K, errors
 e = (l − l_d, wrap(ψ − ψ_d)); the desired outputs are constant.
 
 - ``lpsi_kinematic``: unicycle, first order: u = G⁻¹(ν − F), ν = −a e.
-- ``lpsi_io``: slip-UNaware, second order on model 1.2: z̈ = −k_v ż − k_p e with the true pose
-  rates; τ from z̈ = J (P̈_F(τ) − P̈_K) + remainder, P̈_F(τ) from the no-slip model.
-- ``lpsi_slip``: slip-sensitive, third order on model 1.3: z⃛ = −k_i z̈ − k_v ż − k_p e, with
+- ``lpsi_io``: slip-UNaware, second order on the no-slip model: z̈ = −k_v ż − k_p e with the
+  true pose rates; τ from z̈ = J (P̈_F(τ) − P̈_K) + remainder, P̈_F(τ) from the no-slip model.
+- ``lpsi_slip``: slip-sensitive, third order on the slip model: z⃛ = −k_i z̈ − k_v ż − k_p e, with
   P⃛_F affine in τ through the traction slopes (damped inverse at peak slip).
 
 The direct leader broadcasts its look-ahead point's position, velocity and acceleration, its

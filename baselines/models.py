@@ -3,9 +3,9 @@
 Both give the motion of a robot's look-ahead point P = Pc + L·u (u = (cos φ, sin φ), n its left
 normal), from the measured motion of the robot, as ``gain @ τ + drift``:
 
-- :func:`rigid_acceleration` — model 1.2 (no slip): P̈ = [u, L_F n] (v̇0, φ̈) + v0 φ̇ n − L_F φ̇² u,
+- :func:`rigid_acceleration` — the no-slip model: P̈ = [u, L_F n] (v̇0, φ̈) + v0 φ̇ n − L_F φ̇² u,
   with (v̇0, φ̈) affine in τ (the reduced dynamics written in (v0, φ̇)); L_F = L + d from P0.
-- :func:`slip_jerk` — model 1.3: the forces depend on the state only, so P̈ is known and τ first
+- :func:`slip_jerk` — the slip model: the forces depend on the state only, so P̈ is known and τ first
   appears in P⃛, through Ḟ_i = F'(sr_i)·ṡr_i and ω̇_i = (τ_i − r F_i)/Iw.
 
 Derivations: docs/controllers.md.
@@ -44,7 +44,7 @@ class Affine(NamedTuple):
 def rigid_body_acceleration(
     forward_speed: np.ndarray, turn_rate: np.ndarray, robot: RobotParams
 ) -> Affine:
-    """(v̇0, φ̈) of model 1.2 as an affine map of τ:
+    """(v̇0, φ̈) of the no-slip model as an affine map of τ:
     (M + 2Iw/r²) v̇0 = (τ1 + τ2)/r + M d φ̇²,  (I + M d² + 2Iw b²/r²) φ̈ = b(τ1 − τ2)/r − M d v0 φ̇."""
     M, I, Iw = robot.mass, robot.inertia, robot.wheel_inertia
     r, b, d = robot.wheel_radius, robot.half_axle, robot.com_offset
@@ -62,7 +62,7 @@ def rigid_body_acceleration(
 def rigid_acceleration(
     heading: np.ndarray, forward_speed: np.ndarray, turn_rate: np.ndarray, robot: RobotParams
 ) -> Affine:
-    """P̈ of the look-ahead point under model 1.2, affine in τ (gain (..., 2, 2))."""
+    """P̈ of the look-ahead point under the no-slip model, affine in τ (gain (..., 2, 2))."""
     offset = robot.look_ahead + robot.com_offset
     u, n = unit(heading), normal(heading)
     geometry = _columns(u, offset * n)  # P̈ = geometry @ (v̇0, φ̈) + centripetal
@@ -189,7 +189,7 @@ def damped_torques(
 ) -> np.ndarray:
     """Solve  rows @ diag(g) τ = wanted  with the traction gains g inverted in damped form,
     g / (g² + λ²), λ = damping × g(0): the torque → Ḟ gain vanishes at peak slip and changes
-    sign beyond it (SPEC §5.1 guard)."""
+    sign beyond it (the guard of docs/controllers.md)."""
     force_rates = np.linalg.solve(geometry_rows, wanted[..., None])[..., 0]
     lam = damping * zero_slip_gain
     return force_rates * torque_gain / (torque_gain**2 + lam**2)

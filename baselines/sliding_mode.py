@@ -1,7 +1,7 @@
-"""Sliding-mode followers of paper A (SPEC §5.3): ``itvsmc`` and ``smc``, unicycle commands.
+"""Sliding-mode followers of paper A (docs/sliding_mode.md): ``itvsmc``, ``smc``; (v, ω) commands.
 
 Per follower j (direct leader k), outputs z = (l, ψ), errors e = (l − l_d, wrap(ψ − ψ_d)),
-ż = G u + F (SPEC §3, L_F = L_L = the view's ``offset``; the leader's (v_L, ω_L) are its
+ż = G u + F (docs/geometry.md, L_F = L_L = the view's ``offset``; the leader's (v_L, ω_L) are its
 broadcast ``forward_speed`` and ``turn_rate``). With ż_d = 0 (constant slots):
 
     ITVSMC  s = e + C ∫e + (A t + B)·1(t < t_f),   B = −e(0), A t_f = e(0)  →  s(0) = 0

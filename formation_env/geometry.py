@@ -1,4 +1,4 @@
-"""Formation geometry (SPEC §3, §3.1): look-ahead points, l-ψ-γ, their rates, the desired
+"""Formation geometry (docs/geometry.md): look-ahead points, l-ψ-γ, their rates, the desired
 formation and the Procrustes distances.
 
 Every function is vectorised over arbitrary leading dimensions ``...`` and follows numpy
@@ -142,7 +142,7 @@ def formation_l_psi_gamma(
 
 
 def lpsi_input_matrix(l: ArrayLike, gamma: ArrayLike, follower_offset: ArrayLike) -> FloatArray:
-    """Input matrix G of ż = G u + F, z = (l, ψ), u = (v_F, ω_F) (SPEC §3).
+    """Input matrix G of ż = G u + F, z = (l, ψ), u = (v_F, ω_F) (docs/geometry.md).
 
     G = [[cos γ, L_F sin γ], [−sin γ / l, L_F cos γ / l]], det G = L_F / l.
 
@@ -183,7 +183,7 @@ def lpsi_drift(
     leader_turn_rate: ArrayLike,
     leader_offset: ArrayLike,
 ) -> FloatArray:
-    """Drift F of ż = G u + F caused by the leader's motion (SPEC §3).
+    """Drift F of ż = G u + F caused by the leader's motion (docs/geometry.md).
 
     F = (−v_L cos ψ − L_L ω_L sin ψ, (v_L sin ψ − L_L ω_L cos ψ) / l − ω_L).
 
@@ -259,7 +259,7 @@ def desired_formation(
     Two uses:
       * actual headings of all robots: the slots are measured in each parent's frame, exactly as
         ψ is, so the result equals the actual points (d_P = 0) whenever every (l, ψ) is at its
-        desired value (SPEC §3.1). Use this for the shape-distortion metric.
+        desired value (docs/geometry.md). Use this for the shape-distortion metric.
       * the leader heading broadcast to all robots
         (``np.broadcast_to(theta_L[..., None], (..., R))``): a formation rigidly attached to
         the leader's pose. For a star tree (every parent is 0)
@@ -297,7 +297,7 @@ def desired_formation(
 
 
 def helmert_submatrix(k: int) -> FloatArray:
-    """Helmert sub-matrix H, shape (k − 1, k) (SPEC §3.1).
+    """Helmert sub-matrix H, shape (k − 1, k) (docs/geometry.md).
 
     Row j (j = 1..k−1) holds h_j = −1/√(j(j+1)) in its first j entries, −j·h_j at column j + 1
     (1-based) and zeros after. Its rows are orthonormal and orthogonal to (1, …, 1), so
@@ -348,7 +348,7 @@ def _frobenius(residual: FloatArray) -> FloatArray:
 
 
 def procrustes_distance(X: ArrayLike, Y: ArrayLike) -> FloatArray:
-    """Size-and-shape Procrustes distance d_P (m), paper B's formation distortion (SPEC §3.1).
+    """Size-and-shape Procrustes distance d_P (m): paper B's formation distortion (geometry.md).
 
     d(X, Y) = min over Γ ∈ SO(2) of ‖H X − H Y Γ‖_F with H the Helmert sub-matrix. With the
     centred configurations as complex vectors x, y this is

@@ -4,7 +4,7 @@ followers' (e_l, e_ψ), robot-disc collisions, the termination code and the rewa
 and builds the observations (:func:`observe_and_score`).
 
 Same definitions as the numpy functions of :mod:`formation_env.geometry` (desired_formation with
-the actual headings, procrustes_distance: SPEC §3.1), written per formation in scalar code
+the actual headings, procrustes_distance: docs/geometry.md), written per formation in scalar code
 (tests/test_outcome.py compares them).
 """
 

@@ -1,4 +1,4 @@
-"""Physical and numerical parameters (SPEC §1.4, §2), as frozen, validated dataclasses.
+"""Physical and numerical parameters (docs/physics.md), as frozen, validated dataclasses.
 
 Every field is in SI units. A bad value raises ``ValueError`` naming the field, the value and
 the allowed range at construction, so a mistyped scenario never reaches the physics.
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-GRAVITY = 9.81  # m/s², SPEC §1.4
+GRAVITY = 9.81  # m/s², docs/physics.md
 
 
 def _check(obj: Any, name: str, low: float, high: float, *, open_low: bool = True) -> None:
@@ -31,7 +31,7 @@ def _check(obj: Any, name: str, low: float, high: float, *, open_low: bool = Tru
 
 @dataclass(frozen=True)
 class RobotParams:
-    """A differential-drive wheeled mobile robot (default: a Jackal-class UGV, SPEC §1.4)."""
+    """A differential-drive wheeled mobile robot (default: a Jackal-class UGV, docs/physics.md)."""
 
     mass: float = 17.0
     """M, total mass (kg)."""
@@ -74,7 +74,7 @@ class RobotParams:
 
 @dataclass(frozen=True)
 class TractionParams:
-    """Pacejka magic-formula traction (SPEC §2), "dry" shape by default.
+    """Pacejka magic-formula traction (docs/physics.md), "dry" shape by default.
 
     The peak force is μ·N per wheel longitudinally and μ·M·g for the axle laterally; μ itself
     belongs to the terrain (the scenario), not to these shape parameters.
@@ -87,7 +87,7 @@ class TractionParams:
     curvature: float = 0.97
     """E (= K4), curvature factor."""
     velocity_epsilon: float = 0.2
-    """v_eps, the speed floor in the slip-ratio and slip-angle denominators (m/s), SPEC §1.3.
+    """v_eps, the speed floor in the slip-ratio and slip-angle denominators (m/s), docs/physics.md.
     The simulator and every model-based controller use this one value."""
 
     def __post_init__(self) -> None:
@@ -99,7 +99,7 @@ class TractionParams:
 
 @dataclass(frozen=True)
 class InnerLoopParams:
-    """Wheel-speed PI loop turning unicycle commands (v, ω) into wheel torques (SPEC §5.3).
+    """Wheel-speed PI loop turning unicycle commands (v, ω) into wheel torques (docs/physics.md).
 
     Runs at the physics rate inside the compiled kernel: ω_i,ref = (v ± b ω)/r,
     τ_i = kp (ω_i,ref − ω_i) + ki ∫(ω_i,ref − ω_i), clipped to ±τ_max with anti-windup.

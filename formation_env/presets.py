@@ -1,4 +1,4 @@
-"""Named scenarios: one per SPEC §6 reference experiment, plus the ``random`` training family."""
+"""Named scenarios: one per reference experiment (docs/reproduction.md), plus ``random``."""
 
 from __future__ import annotations
 

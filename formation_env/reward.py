@@ -1,4 +1,4 @@
-"""Per-follower reward (SPEC §7): −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖², term by term."""
+"""Per-follower reward (docs/environment.md): −w_p·d_P − w_l·|e_l| − w_ψ·|e_ψ| − w_u·‖u‖²."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ A :class:`Scenario` names the plant, the robots, the formation tree with its des
 the leader's path and speed, the ground friction (constant μ or a μ-map of patches), the initial
 poses, the time steps and the episode length, and optionally the ranges that are randomised per
 formation at every reset. Scenarios load from and save to YAML or JSON; the named presets of
-SPEC §6 live in :mod:`formation_env.presets`.
+the reference experiments live in :mod:`formation_env.presets`.
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ class Scenario:
 
     name: str = "custom"
     plant: str = "slip"
-    """"kinematic" (SPEC §1.1), "rigid" (§1.2, no slip) or "slip" (§1.3)."""
+    """"kinematic", "rigid" (no slip) or "slip" (docs/physics.md)."""
     robot: RobotParams = field(default_factory=RobotParams)
     traction: TractionParams = field(default_factory=TractionParams)
     inner_loop: InnerLoopParams = field(default_factory=InnerLoopParams)

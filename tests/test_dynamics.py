@@ -1,4 +1,4 @@
-"""The three plants against independent computations (SPEC §1)."""
+"""The three plants against independent computations (docs/physics.md)."""
 
 import numpy as np
 import pytest
@@ -41,7 +41,7 @@ def test_slip_forces_at_rolling_are_zero_and_body_is_force_free(robot, traction)
 
 
 def test_slip_newton_equations_by_hand(robot, traction):
-    """One state with longitudinal and lateral slip, forces recomputed from SPEC §1.3 by hand."""
+    """One state with longitudinal and lateral slip, forces from paper B's eq. 3–8 by hand."""
     phi, vx, vy, phi_dot, w1, w2 = 0.3, 2.0, 0.5, 0.4, 24.0, 19.0
     state = np.array([0.0, 0.0, phi, vx, vy, phi_dot, w1, w2])
     tau = np.array([3.0, -1.0])
@@ -76,7 +76,7 @@ def test_magic_formula_slope_peak_and_symmetry(traction):
     np.testing.assert_allclose(slope[1:-1], np.gradient(force, s)[1:-1], rtol=2e-3, atol=5.0)
     np.testing.assert_allclose(force, -force[::-1], atol=1e-12)  # odd
     peak = traction_model.peak_slip(traction)
-    assert 0.15 < peak < 0.21  # SPEC §2: peak longitudinal slip ≈ 0.18
+    assert 0.15 < peak < 0.21  # the dry shape's peak longitudinal slip ≈ 0.18
     assert abs(traction_model.magic_formula_slope(peak, traction, 100.0)) < 1e-6
     assert traction_model.magic_formula(peak, traction, 100.0) == pytest.approx(100.0, rel=1e-9)
     assert abs(s[np.argmax(force)] - peak) <= 1e-3
@@ -97,7 +97,7 @@ L_SHAPE_TORQUES = [(4.0, (0.3, 0.3)), (4.9, (2.0, -1.0)), (10.0, (0.2, 0.2))]
 
 
 def test_slip_plant_tends_to_the_rigid_plant_as_mu_grows(robot, traction):
-    """SPEC §1.3: with μ → ∞ the slip model converges to the no-slip model (1 cm after 10 s)."""
+    """With μ → ∞ the slip model converges to the no-slip model (1 cm after 10 s)."""
     rigid0 = quantities.rolling_state(0.0, 0.0, 0.0, 2.5, "rigid", robot)
     slip0 = quantities.rigid_to_slip(rigid0, robot)
 

@@ -1,4 +1,4 @@
-"""Tests of formation_env.geometry (SPEC §3, §3.1)."""
+"""Tests of formation_env.geometry (docs/geometry.md)."""
 
 from __future__ import annotations
 

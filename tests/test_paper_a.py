@@ -1,4 +1,4 @@
-"""Paper A (SPEC §5.3, §6): Kanayama leader, ITVSMC and SMC followers, experiments A1–A3.
+"""Paper A (docs/sliding_mode.md): Kanayama leader, ITVSMC and SMC followers, A1–A3.
 
 A1 runs in the default suite (one 90 s rollout, ~30 s); A2 and A3 run under ``-m slow`` from one
 :func:`run_paper_a` (all three experiments in one rollout, ~40 s).
@@ -52,7 +52,7 @@ def _view(name="paper_a_case1", batch_size=1):
     return sim, formation_view(sim)
 
 
-# --- SPEC §6 experiments ----------------------------------------------------------------------
+# --- the reproduction experiments (docs/reproduction.md) ---------------------------------------
 
 
 def _assert_itvsmc_verdict(run):

@@ -1,4 +1,4 @@
-"""SPEC §6 B1–B4, run through the public API (baselines.make + rollout on the presets)."""
+"""Paper B's B1–B4, run through the public API (baselines.make + rollout on the presets)."""
 
 import pytest
 

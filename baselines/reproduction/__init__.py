@@ -1,1 +1,1 @@
-"""Reproductions of the reference experiments of SPEC §6 (papers A and B)."""
+"""Reproductions of the reference experiments of docs/reproduction.md (papers A and B)."""

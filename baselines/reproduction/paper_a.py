@@ -1,4 +1,4 @@
-"""Paper A's experiments A1–A3 (SPEC §6): ITVSMC and SMC followers behind a Kanayama leader.
+"""Paper A's experiments A1–A3 (docs/reproduction.md): ITVSMC and SMC behind a Kanayama leader.
 
 Every experiment runs through :func:`baselines.rollout.rollout` on the kinematic presets
 ``paper_a_case1`` (A1, A3) and ``paper_a_case2`` (A2). The verdict quantities are evaluated on
@@ -9,7 +9,7 @@ EVERY control step inside the run (a rollout hook); the stored time series are s
 - :func:`run_a3`: ``{"itvsmc", "smc", "itvsmc_disturbed", "smc_disturbed"}`` run dicts (ITVSMC
   designed for the disturbance bound 0.1 in all four, the disturbance 0.1·sin(2t) on v_F and ω_F
   added after the policy's clip in the ``*_disturbed`` ones) plus ``"table"``, the comparison
-  rows SPEC asks to report.
+  rows the criteria ask to report.
 - :func:`run_paper_a`: all three in ONE rollout (the fast path, ~30 s): paper A's leader is
   the same in both cases and its followers only see the leader, so the six followers of cases
   1 and 2 fly in one formation, and the five controller variants are five formations of the
@@ -20,7 +20,7 @@ A run dict holds ``controller``, ``scenario``, ``disturbed``, ``followers`` (rob
 ``t`` (s), per-follower series (lists of F lists) ``e1`` (m), ``e2`` (rad), ``s1``, ``s2``,
 ``v_cmd``, ``omega_cmd`` (before the clip), ``v``, ``omega`` (after it), ``x``, ``y`` (per robot,
 leader first, m), ``path`` (reference samples), ``parameters`` (A1 … Phi2 per follower),
-``verdict`` (the SPEC §6 assertion quantities) and ``metrics`` (the comparison values).
+``verdict`` (the quantities of the reproduction criteria) and ``metrics`` (the comparison values).
 """
 
 from __future__ import annotations
@@ -406,7 +406,7 @@ def run_paper_a(progress=None, record_every: int = 10, steps: int | None = None)
 
 
 def comparison_table(a3: dict[str, Any]) -> list[dict[str, Any]]:
-    """A3's rows: one per (variant, follower) with the values SPEC §6 asks to report."""
+    """A3's rows: one per (variant, follower) with the values docs/reproduction.md reports."""
     rows = []
     for variant in A3_VARIANTS:
         run = a3[variant]
@@ -654,7 +654,7 @@ def _itvsmc_check(run: dict[str, Any]) -> dict[str, Any]:
 
 
 def checks(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """SPEC §6 acceptance for A1–A3 (what holds by construction; A3's comparison is reported)."""
+    """The reproduction criteria for A1–A3 (what holds by construction; A3 is reported)."""
     a3 = results["A3"]
     itvsmc_ok = all(
         a3[v]["verdict"]["max_abs_s0"] <= 1e-12 and a3[v]["verdict"]["max_s_over_phi"] <= 1.0

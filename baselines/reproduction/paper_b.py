@@ -1,4 +1,4 @@
-"""Paper B's examples (SPEC §6, B1–B4): the V formation on the L-shape, with and without slip.
+"""Paper B's examples B1–B4 (docs/reproduction.md): the V formation on the L-shape, ± slip.
 
 B1 no slip, B2 μ = 0.7 and B3 μ = 0.3 with the slip-unaware laws (``leader_io``, ``lpsi_io``);
 B4 μ = 0.3 with the slip-sensitive laws (``leader_slip``, ``lpsi_slip``). Each run is one
@@ -31,7 +31,7 @@ def _at(t: np.ndarray, values: np.ndarray, when: float) -> float:
 
 
 def metrics(t: np.ndarray, procrustes: np.ndarray) -> dict[str, float]:
-    """The numbers SPEC §6 speaks of, from a d_P(t) series."""
+    """The numbers the reproduction criteria speak of, from a d_P(t) series."""
     corner = (t >= CORNER_WINDOW[0]) & (t <= CORNER_WINDOW[1])
     late = t >= 15.0
     last5 = t >= t[-1] - 5.0
@@ -81,7 +81,7 @@ def run_experiment(
 
 
 def checks(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """SPEC §6 acceptance for B1–B4 (each: the condition, the numbers, and whether it holds)."""
+    """The reproduction criteria for B1–B4 (each: the condition, the numbers, whether it holds)."""
     m = {k: v["metrics"] for k, v in results.items()}
     out: dict[str, dict[str, Any]] = {}
     if "B1" in m:

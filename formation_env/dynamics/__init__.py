@@ -1,4 +1,4 @@
-"""The three WMR plants of SPEC §1, the traction model of §2, and the compiled stepper."""
+"""The three WMR plants and the traction model (docs/physics.md), and the compiled stepper."""
 
 from formation_env.dynamics import kinematic, quantities, rigid, slip, traction
 

@@ -1,4 +1,4 @@
-"""Kinematic unicycle (SPEC §1.1, paper A): state (x, y, θ) of the axle centre P0, input (v, ω).
+"""Kinematic unicycle (docs/physics.md, paper A): state (x, y, θ) of P0, input (v, ω).
 
 ẋ = v cos θ, ẏ = v sin θ, θ̇ = ω. With (v, ω) held over a step the motion is an arc, which
 :func:`exact_step` integrates in closed form (no substeps, no integration error).
@@ -44,7 +44,7 @@ def exact_step_compiled(x, y, theta, v, omega, dt):
 
 
 def clip_command(command: np.ndarray, robot: RobotParams) -> np.ndarray:
-    """(v, ω) clipped to |v| ≤ speed_max, |ω| ≤ turn_rate_max (SPEC §1.1)."""
+    """(v, ω) clipped to |v| ≤ speed_max, |ω| ≤ turn_rate_max (docs/physics.md)."""
     command = np.asarray(command, dtype=float)
     bounds = np.array([robot.speed_max, robot.turn_rate_max])
     return np.clip(command, -bounds, bounds)

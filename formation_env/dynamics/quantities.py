@@ -1,4 +1,4 @@
-"""Maps from plant states to the quantities controllers and metrics need (SPEC §1, §3).
+"""Maps from plant states to what controllers and metrics need (docs/physics.md, geometry.md).
 
 Every function takes arrays with any leading dimensions. "plant" is "kinematic", "rigid" or
 "slip"; the reference point of a state is P0 for the kinematic plant and Pc for the others.

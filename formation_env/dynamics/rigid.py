@@ -1,4 +1,4 @@
-"""Dynamic WMR without slip (SPEC §1.2; Sarkar, Yun & Kumar 1994; paper B example 1).
+"""Dynamic WMR without slip (docs/physics.md; Sarkar, Yun & Kumar 1994; paper B example 1).
 
 State (xc, yc, φ, ω1, ω2): the centre of mass Pc, the heading, the wheel speeds (wheel 1 right).
 Pure rolling and no lateral slip make q̇ = S(q) ν with ν = (ω1, ω2); the reduced dynamics are

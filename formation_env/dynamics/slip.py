@@ -1,4 +1,4 @@
-"""Dynamic WMR with wheel slip (SPEC §1.3, paper B eq. 3–8).
+"""Dynamic WMR with wheel slip (docs/physics.md, paper B eq. 3–8).
 
 State (xc, yc, φ, ẋc, ẏc, φ̇, ω1, ω2); input wheel torques (τ1, τ2). The body moves under the
 traction forces of the Pacejka model: longitudinal F1, F2 at the wheels from their slip ratios,

@@ -1,4 +1,4 @@
-"""Pacejka magic-formula traction and its slope (SPEC §2, paper B eq. 8).
+"""Pacejka magic-formula traction and its slope (docs/physics.md, paper B eq. 8).
 
 f(S) = D sin(C atan(B S + E (atan(B S) − B S)))  (+ Sv = 0)
 

@@ -1,4 +1,4 @@
-"""Leader reference paths (SPEC §4), vectorised over any leading dimensions.
+"""Leader reference paths (docs/paths.md), vectorised over any leading dimensions.
 
 >>> from formation_env.paths import make
 >>> path = make("l_shape")

@@ -1,6 +1,6 @@
 """The path interface: query results, time-parametrised references and the abstract ``Path``.
 
-Conventions (SPEC §4, docs/paths.md): positions in metres, angles in radians wrapped to
+Conventions (docs/paths.md, docs/paths.md): positions in metres, angles in radians wrapped to
 (-pi, pi], the lateral distance is POSITIVE when the point lies LEFT of the direction of travel,
 the curvature is POSITIVE when the path turns left. Every query is vectorised over any leading
 dimensions: points have shape (..., 2), results have shape (...,) or (..., 2).

@@ -1,4 +1,4 @@
-"""Paths made of straight lines: ``straight`` and paper B's ``l_shape`` (SPEC §4).
+"""Paths made of straight lines: ``straight`` and paper B's ``l_shape`` (docs/paths.md).
 
 Both are polylines whose first segment extends backward without end and whose last segment
 extends forward without end. Segment k starts at vertex k, runs along the unit direction
@@ -136,7 +136,7 @@ class StraightPath(PolylinePath):
 
 
 class LShapePath(PolylinePath):
-    """Paper B's L: y = 0 in +x up to (corner, 0), then x = corner in +y (SPEC §4).
+    """Paper B's L: y = 0 in +x up to (corner, 0), then x = corner in +y (docs/paths.md).
 
     Segment 0 is the line y = 0 (arc length s = x), segment 1 the line x = corner
     (s = corner + y). The switch rule: 0 -> 1 once the point's x has passed ``corner``.
