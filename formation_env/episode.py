@@ -116,6 +116,8 @@ REAL_KINDS = "iuf"
 def real_actions(value: Any, who: str) -> np.ndarray:
     """``value`` as a float array if it holds real numbers; else ``ActionTypeError`` naming
     ``who`` (a numeric string or a complex number is not silently converted)."""
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value  # the common case, checked first (a hot path at batch 1)
     array = np.asarray(value)
     if array.dtype.kind not in REAL_KINDS:
         raise ActionTypeError(
@@ -224,17 +226,18 @@ def follower_infos(info: dict[str, Any], formation: int = 0) -> list[dict[str, A
     procrustes, time = float(info["procrustes"][formation]), float(info["time"][formation])
     reason = int(info["termination"][formation])
     keys = [REWARD_PREFIX + name for name in info["reward_terms"].names]
-    return [
-        {
+    out = []
+    for e_l, e_psi, row in zip(distance, bearing, terms):  # noqa: B905 (F each)
+        one = {
             "procrustes": procrustes,
             "distance_error": e_l,
             "bearing_error": e_psi,
             "termination": reason,
             "time": time,
-            **dict(zip(keys, row)),  # noqa: B905 (K and K; strict costs)
         }
-        for e_l, e_psi, row in zip(distance, bearing, terms)  # noqa: B905 (F each)
-    ]
+        one.update(zip(keys, row))  # noqa: B905 (K and K; strict costs)
+        out.append(one)
+    return out
 
 
 REWARD_PREFIX = "reward_"
@@ -485,9 +488,9 @@ class FormationEpisodes:
     def check_actions(self, actions: np.ndarray, names: list[str] | None = None) -> np.ndarray:
         """(B, F, 2) float actions; NaN/inf raise ``ValueError`` naming the agent, values that
         are not real numbers ``ActionTypeError``."""
-        actions = real_actions(actions, "the followers" if names is None else ", ".join(names))
-        # C order: the compiled post-step call is typed once for C-contiguous actions
-        actions = np.ascontiguousarray(actions)
+        actions = real_actions(actions, "the followers")  # the faces name the agent first
+        if not actions.flags.c_contiguous:  # the compiled post-step call is typed for C order
+            actions = np.ascontiguousarray(actions)
         expected = (self.batch_size, self.num_followers, 2)
         if actions.shape != expected:
             raise ValueError(f"actions shape {actions.shape} != {expected}")
@@ -547,7 +550,8 @@ class FormationEpisodes:
         else:
             self._step_call(sim.arrays, motion, errors, *bundles, self._reward, out, self._extra)
         observations, procrustes, distance_error, bearing_error, code, terms, rewards = out
-        self.view = measured_view(sim, motion, errors)
+        # (a dict store: the hot path skips the fixed-attribute guard; ``view`` is not fixed)
+        self.__dict__["view"] = measured_view(sim, motion, errors)
         fused = self._fused is not None
         if not fast:
             observations = self._measure(computed=fused)

@@ -183,7 +183,7 @@ class FormationParallelEnv(ParallelEnv):
         return {a: observations[j] for j, a in enumerate(self.agents)}, infos
 
     def step(self, actions: dict[str, np.ndarray]):
-        if not isinstance(actions, Mapping):
+        if type(actions) is not dict and not isinstance(actions, Mapping):
             raise ActionTypeError(
                 f"actions must be a dict agent name → (2,) array; got {type(actions).__name__}"
             )
