@@ -17,9 +17,12 @@ FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
 
 @pytest.mark.parametrize("use_mask", [False, True])
 def test_torchrl_wraps_the_parallel_env(use_mask):
+    # random actions must not end the 200 steps: no broken-formation or collision termination
+    never_ends = {"formation_broken_distance": None, "collision_radius": None, **FAST}
     env = PettingZooWrapper(
-        formation_env.parallel_env("random", **FAST), return_state=True, use_mask=use_mask
+        formation_env.parallel_env("random", **never_ends), return_state=True, use_mask=use_mask
     )
+    env.set_seed(0)
     check_env_specs(env)
     rollout = env.rollout(200)
     assert rollout.batch_size[0] == 200
@@ -29,15 +32,21 @@ def test_torchrl_wraps_the_parallel_env(use_mask):
 
 
 def test_torchrl_wraps_the_aec_env():
+    never_ends = {"formation_broken_distance": None, "collision_radius": None, **FAST}
     env = PettingZooWrapper(
-        formation_env.env("paper_b_mu07", **FAST), return_state=True, use_mask=True
+        formation_env.env("paper_b_mu07", **never_ends), return_state=True, use_mask=True
     )
+    env.set_seed(0)
     check_env_specs(env)
     assert env.rollout(100).batch_size[0] == 100
 
 
 def test_torchrl_gym_env_makes_the_follower_env():
-    env = GymEnv("formation_env/Follower-v0", scenario="paper_b_mu07", **FAST)
+    env = GymEnv(
+        "formation_env/Follower-v0", scenario="paper_b_mu07", formation_broken_distance=None,
+        collision_radius=None, **FAST,
+    )  # fmt: skip
+    env.set_seed(0)
     check_env_specs(env)
     rollout = env.rollout(50)
     assert rollout["next", "observation"].shape == (50, 19)
