@@ -519,13 +519,11 @@ class ITVSMC(_SlidingMode):
         error = self.errors(view)[index]
         if self.design.initial_leader == "first_command":
             self._pending[index] = True
-            for name, value in (
-                ("error", error),
-                ("distance", view.distance),
-                ("gamma", view.relative_heading),
-                ("bearing", view.bearing),
-            ):
-                self._initial[name][index] = value if name == "error" else value[index]
+            initial = self._initial
+            initial["error"][index] = error
+            initial["distance"][index] = view.distance[index]
+            initial["gamma"][index] = view.relative_heading[index]
+            initial["bearing"][index] = view.bearing[index]
         computed = design_itvsmc(
             self.design,
             error,

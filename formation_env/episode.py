@@ -321,8 +321,9 @@ class FormationEpisodes:
         self.observation_size = len(self.fields)
         self._base_size = len(observation_spec.fields(config.slip_signals, config.mu_estimate))
         self.reward_names = reward_module.REWARD_TERMS + tuple(t.name for t in config.extra_rewards)
-        self._finish = False
-        self._fused, self._extra = self._fuse_compiled_terms(batch_size, scenario.num_followers)
+        self._fused, self._extra, self._finish = self._fuse_compiled_terms(
+            batch_size, scenario.num_followers
+        )
         # every argument of the post-step call is built here with fixed types: skip re-typing
         self._step_call = FixedTypes(self._fused or outcome.observe_and_score)
         delay = self.config.observation_delay
@@ -364,9 +365,10 @@ class FormationEpisodes:
             )
         super().__setattr__(name, value)
 
-    def _fuse_compiled_terms(self, batch: int, followers: int) -> tuple[Any, tuple]:
-        """The fused compiled step when a compiled hook is given (else None) and the output
-        buffers of the compiled hooks ((B, F, k) observation entries, (B, F) reward)."""
+    def _fuse_compiled_terms(self, batch: int, followers: int) -> tuple[Any, tuple, bool]:
+        """The fused compiled step when a compiled hook is given (else None), the output
+        buffers of the compiled hooks ((B, F, k) observation entries, (B, F) reward), and
+        whether the fused step also appends them to the outputs (every extra term compiled)."""
         config = self.config
         compiled_obs = [t for t in config.extra_observations if t.compiled]
         compiled_rew = [t for t in config.extra_rewards if t.compiled]
@@ -381,16 +383,15 @@ class FormationEpisodes:
             np.zeros((batch, followers if compiled_rew else 0)),
         )
         if not (compiled_obs or compiled_rew):
-            return None, extra
+            return None, extra, False
         every = len(compiled_obs) + len(compiled_rew)
-        # all extra terms compiled: the fused step also appends them to the outputs
-        self._finish = every == len(config.extra_observations) + len(config.extra_rewards)
+        finish = every == len(config.extra_observations) + len(config.extra_rewards)
         fused = hooks.fused_step(
             compiled_obs[0].function if compiled_obs else None,
             compiled_rew[0].function if compiled_rew else None,
-            self._finish,
+            finish,
         )
-        return fused, extra
+        return fused, extra, finish
 
     # --- observations ---------------------------------------------------------------------
     def _extra_observations(self, computed: bool) -> np.ndarray:

@@ -179,7 +179,7 @@ def observations(motion, errors, parents, desired_distance, desired_bearing, pla
     """(B, F, n) follower observations from the buffers of :func:`measure`, entries in the
     order of formation_env.observation_spec; ``options`` an :data:`OBSERVATION_OPTIONS`."""
     batch, followers = errors.shape[0], errors.shape[1]
-    out = np.empty((batch, followers, _size(options[0])))
+    out = np.empty((batch, followers, observation_size(options[0])))
     for b in range(batch):
         for f in range(followers):
             _fill(out[b, f], motion[b], errors[b, f], f, parents, desired_distance,
@@ -194,7 +194,7 @@ def learner_observations(sim, motion, errors, options, learners, out):
     ±``options.limit`` (episode.finite_observations)."""
     batch = errors.shape[0]
     option = options[0]
-    size = _size(option)
+    size = observation_size(option)
     o = np.empty(size)
     for b in range(batch):
         for i in range(learners.size):
@@ -213,11 +213,6 @@ def finite(value, limit):
 @njit(cache=True, inline="always")
 def observation_size(option):
     """The size of the built-in observation with one OBSERVATION_OPTIONS record's blocks."""
-    return _size(option)
-
-
-@njit(cache=True, inline="always")
-def _size(option):
     return (
         BASE_SIZE
         + (SLIP_SIZE if option.slip_signals else 0)
