@@ -11,7 +11,7 @@ The guard: one fingerprint of every source file of the packages that hold compil
 When the fingerprint changes, every numba cache file of those packages is deleted BEFORE any
 compiled function loads, so everything recompiles once from the current sources. It runs when
 ``formation_env`` is imported (before its submodules); a cache folder that cannot be written
-is left as it is (numba then compiles in memory where it cannot cache).
+is left as it is. Corrupted entries and read-only locations: :mod:`formation_env.cache_heal`.
 """
 
 from __future__ import annotations
@@ -35,17 +35,30 @@ def fingerprint(roots: Iterable[Path]) -> str:
     return digest.hexdigest()
 
 
+def shared_cache_folders() -> list[Path]:
+    """numba's cache folders outside the source tree: ``NUMBA_CACHE_DIR`` when set, and the
+    user-wide folder it falls back to when the package's ``__pycache__`` is not writable."""
+    from numba.misc.appdirs import AppDirs
+
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    wide = AppDirs(appname="numba", appauthor=False).user_cache_dir
+    return [Path(p) for p in (user, wide) if p]
+
+
 def cache_folders(roots: Iterable[Path]) -> list[Path]:
-    """Where numba keeps the cache of these packages: ``__pycache__`` beside the sources, or
-    the matching folders under ``NUMBA_CACHE_DIR`` when that is set."""
+    """Where numba keeps the cache of these packages: ``__pycache__`` beside the sources, and
+    the folder numba derives for each source folder (its name and a hash of its absolute
+    path) under :func:`shared_cache_folders` — nothing else there is touched."""
+    from numba.core.caching import _CacheLocator
+
     roots = list(roots)
     folders = [p for root in roots for p in root.rglob("__pycache__")]
-    user = os.environ.get("NUMBA_CACHE_DIR")
-    if user:  # numba mirrors each source folder's absolute path there; nothing else is touched
-        for root in roots:
-            mirror = Path(user) / root.resolve().relative_to(root.resolve().anchor)
-            if mirror.is_dir():
-                folders += [mirror, *(p for p in mirror.rglob("*") if p.is_dir())]
+    sources = sorted({p.parent.resolve() for root in roots for p in root.rglob("*.py")})
+    for base in shared_cache_folders():
+        for source in sources:
+            folder = base / _CacheLocator.get_suitable_cache_subpath(str(source / "any.py"))
+            if folder.is_dir():
+                folders.append(folder)
     return folders
 
 
@@ -88,6 +101,37 @@ def packages() -> list[Path]:
 
 
 def run() -> bool:
-    """The guard for the installed packages (called by ``formation_env/__init__.py``)."""
+    """The guard for the installed packages (called by ``formation_env/__init__.py``), and
+    :func:`formation_env.cache_heal.install` for them (corrupted entries recompile, no
+    writable cache location runs uncached)."""
+    from formation_env import cache_heal
+
     roots = packages()
-    return guard(roots, roots[0] / "__pycache__")
+    cache_heal.install(roots)
+    folder = stamp_folder(roots[0])
+    return folder is not None and guard(roots, folder)
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+        return True
+    except OSError:
+        return False
+
+
+def stamp_folder(root: Path) -> Path | None:
+    """Where the stamp lives: beside the cache numba will use for ``root`` — its
+    ``__pycache__``, or its folder under :func:`shared_cache_folders` when that is read-only
+    (a read-only install); None when nothing is writable (numba then runs uncached)."""
+    from numba.core.caching import _CacheLocator
+
+    subpath = _CacheLocator.get_suitable_cache_subpath(str(root.resolve() / "any.py"))
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    candidates = [Path(user) / subpath] if user else []
+    candidates.append(root / "__pycache__")
+    candidates += [base / subpath for base in shared_cache_folders()[1 if user else 0 :]]
+    return next((c for c in candidates if _writable(c)), None)

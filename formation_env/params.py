@@ -12,20 +12,18 @@ from typing import Any
 
 import numpy as np
 
+from formation_env.field_types import ScenarioError, coerce_fields
+
 GRAVITY = 9.81  # m/s², docs/physics.md
 
 
 def _check(obj: Any, name: str, low: float, high: float, *, open_low: bool = True) -> None:
     value = getattr(obj, name)
-    try:
-        ok = math.isfinite(value) and (value > low if open_low else value >= low) and value <= high
-    except TypeError:
-        ok = False
+    ok = math.isfinite(value) and (value > low if open_low else value >= low) and value <= high
     if not ok:
         bracket = "(" if open_low else "["
-        raise ValueError(
-            f"{type(obj).__name__}.{name} = {value!r} is outside the allowed range "
-            f"{bracket}{low}, {high}]"
+        raise ScenarioError(
+            type(obj).__name__, name, value, f"{bracket}{low}, {high}]", range_=True
         )
 
 
@@ -55,6 +53,7 @@ class RobotParams:
     """Bound on the unicycle turn-rate command |ω| (rad/s)."""
 
     def __post_init__(self) -> None:
+        coerce_fields(self, "RobotParams")
         _check(self, "mass", 0.0, 1e4)
         _check(self, "inertia", 0.0, 1e4)
         _check(self, "wheel_inertia", 0.0, 1e2)
@@ -91,6 +90,7 @@ class TractionParams:
     The simulator and every model-based controller use this one value."""
 
     def __post_init__(self) -> None:
+        coerce_fields(self, "TractionParams")
         _check(self, "stiffness", 0.0, 1e4)
         _check(self, "shape", 0.0, 2.0)
         _check(self, "curvature", -10.0, 1.0, open_low=False)
@@ -111,6 +111,7 @@ class InnerLoopParams:
     """ki (N·m per rad of integrated wheel-speed error)."""
 
     def __post_init__(self) -> None:
+        coerce_fields(self, "InnerLoopParams")
         _check(self, "proportional_gain", 0.0, 1e4, open_low=False)
         _check(self, "integral_gain", 0.0, 1e5, open_low=False)
 
@@ -130,27 +131,29 @@ class SimParams:
     """Substep scheme for the dynamic plants: "rk4" (default) or "euler" (for studies only).
     The kinematic unicycle is integrated exactly whatever this says."""
     divergence_position: float = 1e5
-    """A formation whose |position| exceeds this (m) is flagged diverged and frozen."""
+    """A formation whose |position| exceeds this (m) is flagged diverged and frozen (at most
+    1e9 m, so that every distance the reward squares stays finite)."""
     divergence_speed: float = 1e4
     """A formation whose |speed| or |wheel speed| exceeds this (m/s, rad/s) is flagged diverged.
     High on purpose: a wheel spinning out under full torque on ice legitimately reaches
     thousands of rad/s (the model has no motor speed limit), and that is physics, not a blow-up."""
 
     def __post_init__(self) -> None:
+        coerce_fields(self, "SimParams")
         _check(self, "physics_dt", 0.0, 1.0)
         _check(self, "control_dt", 0.0, 10.0)
         if self.integrator not in INTEGRATORS:
-            raise ValueError(
-                f"SimParams.integrator = {self.integrator!r} is not one of {list(INTEGRATORS)}"
+            raise ScenarioError(
+                "SimParams", "integrator", self.integrator, f"one of {list(INTEGRATORS)}"
             )
         ratio = self.control_dt / self.physics_dt
         if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            raise ValueError(
-                f"SimParams.control_dt = {self.control_dt!r} must be a whole multiple (>= 1) of "
-                f"physics_dt = {self.physics_dt!r}"
-            )
-        _check(self, "divergence_position", 0.0, math.inf)
-        _check(self, "divergence_speed", 0.0, math.inf)
+            raise ScenarioError(
+                "SimParams", "control_dt", self.control_dt,
+                f"a whole multiple (>= 1) of physics_dt = {self.physics_dt!r}",
+            )  # fmt: skip
+        _check(self, "divergence_position", 0.0, 1e9)
+        _check(self, "divergence_speed", 0.0, 1e9)
 
     @property
     def substeps(self) -> int:
@@ -193,15 +196,3 @@ def pack(
 def as_dict(obj: Any) -> dict[str, Any]:
     """Field name → value, for YAML/JSON."""
     return {f.name: getattr(obj, f.name) for f in fields(obj)}
-
-
-def from_dict(cls: type, data: dict[str, Any] | None) -> Any:
-    """Build a parameter dataclass from a mapping, rejecting unknown keys by name."""
-    data = dict(data or {})
-    valid = {f.name for f in fields(cls)}
-    unknown = sorted(set(data) - valid)
-    if unknown:
-        raise ValueError(
-            f"{cls.__name__}: unknown field(s) {unknown}; valid fields: {sorted(valid)}"
-        )
-    return cls(**data)

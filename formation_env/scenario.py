@@ -18,20 +18,27 @@ from typing import Any
 
 import numpy as np
 
-from formation_env.params import (
-    InnerLoopParams,
-    RobotParams,
-    SimParams,
-    TractionParams,
-    as_dict,
-    from_dict,
-)
+from formation_env.field_types import ScenarioError, coerce_fields, unknown_field
+from formation_env.params import InnerLoopParams, RobotParams, SimParams, TractionParams
 
 PLANTS = ("kinematic", "rigid", "slip")
+HEADING_LIMIT = 1e3
+"""|heading| and |ψ| of a start, rad (any finite angle means the same as its wrap; this bound
+only rejects absurd values)."""
 
 
 def _fail(owner: str, name: str, value: Any, allowed: str) -> None:
-    raise ValueError(f"{owner}.{name} = {value!r} is outside the allowed range {allowed}")
+    raise ScenarioError(owner, name, value, allowed, range_=True)
+
+
+def _check_path(owner: str, name: str, spec: dict[str, Any]) -> None:
+    """A path spec that :func:`formation_env.paths.make` accepts, else a ScenarioError."""
+    from formation_env import paths
+
+    try:
+        paths.make(spec)
+    except (ValueError, TypeError) as error:  # TypeError: a keyword paths.make does not take
+        raise ScenarioError(owner, name, spec, f"a valid path spec ({error})") from None
 
 
 @dataclass(frozen=True)
@@ -45,8 +52,7 @@ class FrictionPatch:
     mu: float = 0.3
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", tuple(float(c) for c in self.center))
-        object.__setattr__(self, "size", tuple(float(s) for s in self.size))
+        coerce_fields(self, "FrictionPatch")
         if self.shape not in ("disc", "rectangle"):
             _fail("FrictionPatch", "shape", self.shape, "{'disc', 'rectangle'}")
         if len(self.size) != (1 if self.shape == "disc" else 2) or min(self.size) <= 0:
@@ -72,12 +78,9 @@ class Friction:
     patches: tuple[FrictionPatch, ...] = ()
 
     def __post_init__(self) -> None:
+        coerce_fields(self, "Friction")
         if not 0.0 < self.mu <= 1e6:
             _fail("Friction", "mu", self.mu, "(0, 1e6]")
-        patches = tuple(
-            p if isinstance(p, FrictionPatch) else FrictionPatch(**p) for p in self.patches
-        )
-        object.__setattr__(self, "patches", patches)
 
     def at(self, points: np.ndarray, base: np.ndarray | float | None = None) -> np.ndarray:
         """μ at points (..., 2); ``base`` (broadcastable to (...)) replaces the uniform μ."""
@@ -105,27 +108,23 @@ class Randomization:
     """Std of the Gaussian offset added to each follower's initial heading, rad."""
     paths: tuple[dict[str, Any], ...] | None = None
     """The leader path family: path specs (:func:`formation_env.paths.make`), one drawn
-    uniformly per formation at every reset; each must start at the scenario's
+    uniformly per formation at every reset; each should start at the scenario's
     ``leader_start`` heading along it (``random_spline`` and ``l_shape`` start at the
-    origin heading +x). None: the scenario's ``path``."""
+    origin heading +x); one that does not is accepted, and the leader first drives onto it.
+    None: the scenario's ``path``."""
 
     def __post_init__(self) -> None:
+        coerce_fields(self, "Randomization")
         if self.paths is not None:
-            from formation_env import paths as path_module
-
-            specs = tuple({"name": p} if isinstance(p, str) else dict(p) for p in self.paths)
-            if not specs:
+            if not self.paths:
                 _fail("Randomization", "paths", self.paths, "a non-empty list of path specs")
-            for spec in specs:
-                path_module.make(spec)  # validates names, keywords and values
-            object.__setattr__(self, "paths", specs)
+            for i, spec in enumerate(self.paths):
+                _check_path("Randomization", f"paths[{i}]", spec)
         for name, low_bound in (("mu_range", 0.0), ("leader_speed_range", -100.0)):
             value = getattr(self, name)
             if value is None:
                 continue
-            value = tuple(float(v) for v in value)
-            object.__setattr__(self, name, value)
-            if len(value) != 2 or not (low_bound < value[0] <= value[1] < 1e6):
+            if not (low_bound < value[0] <= value[1] < 1e6):
                 _fail("Randomization", name, value, f"(low, high) with {low_bound} < low <= high")
         if self.mass_scale is not None and not 0.0 <= self.mass_scale < 1.0:
             _fail("Randomization", "mass_scale", self.mass_scale, "[0, 1)")
@@ -148,14 +147,23 @@ class FollowerStart:
     speed: float | None = None
 
     def __post_init__(self) -> None:
+        coerce_fields(self, "FollowerStart")
         by_pose = self.x is not None and self.y is not None
         by_lpsi = self.l is not None and self.psi is not None
-        if by_pose == by_lpsi:
-            raise ValueError(
-                f"FollowerStart needs exactly one of (x, y) or (l, psi); got {as_dict(self)}"
+        given = {k: getattr(self, k) for k in ("x", "y", "l", "psi")}
+        given = {k: v for k, v in given.items() if v is not None}
+        if by_pose == by_lpsi or len(given) != 2:
+            raise ScenarioError(
+                "FollowerStart", "(x, y, l, psi)", given, "exactly one of (x, y) or (l, psi)"
             )
         if by_lpsi and not 0.0 <= self.l < 1e4:
             _fail("FollowerStart", "l", self.l, "[0, 1e4)")
+        for name in ("heading", "psi"):
+            value = getattr(self, name)
+            if value is not None and not abs(value) <= HEADING_LIMIT:
+                _fail("FollowerStart", name, value, f"[-{HEADING_LIMIT:g}, {HEADING_LIMIT:g}] rad")
+        if self.speed is not None and not abs(self.speed) < 100.0:
+            _fail("FollowerStart", "speed", self.speed, "(-100, 100) m/s")
 
 
 @dataclass(frozen=True)
@@ -197,32 +205,15 @@ class Scenario:
     randomization: Randomization | None = None
 
     def __post_init__(self) -> None:
-        coerce = {
-            "robot": RobotParams,
-            "traction": TractionParams,
-            "inner_loop": InnerLoopParams,
-            "sim": SimParams,
-            "friction": Friction,
-            "randomization": Randomization,
-        }
-        for name, cls in coerce.items():
-            value = getattr(self, name)
-            if isinstance(value, dict):
-                object.__setattr__(self, name, _from_mapping(cls, value))
-        starts = tuple(
-            s if isinstance(s, FollowerStart) else _from_mapping(FollowerStart, s)
-            for s in self.follower_start
-        )
-        object.__setattr__(self, "follower_start", starts)
-        for name in ("parents", "desired_distance", "desired_bearing", "leader_start"):
-            object.__setattr__(self, name, tuple(getattr(self, name)))
-        object.__setattr__(self, "parents", tuple(int(p) for p in self.parents))
-        path = {"name": self.path} if isinstance(self.path, str) else dict(self.path)
-        object.__setattr__(self, "path", path)
+        coerce_fields(self, self._owner)
         self._validate()
 
+    @property
+    def _owner(self) -> str:
+        return f"Scenario({self.name!r})"
+
     def _validate(self) -> None:
-        owner = f"Scenario({self.name!r})"
+        owner = self._owner
         if self.plant not in PLANTS:
             _fail(owner, "plant", self.plant, str(list(PLANTS)))
         count = len(self.parents)
@@ -238,18 +229,36 @@ class Scenario:
             _fail(owner, "desired_distance", self.desired_distance, "[0, 1e4) m")
         if any(not -math.pi <= a <= math.pi for a in self.desired_bearing):
             _fail(owner, "desired_bearing", self.desired_bearing, "[-pi, pi] rad")
-        if "name" not in self.path:
-            _fail(owner, "path", self.path, "a mapping with a 'name'")
+        _check_path(owner, "path", self.path)
         if not -100.0 < self.leader_speed < 100.0:
             _fail(owner, "leader_speed", self.leader_speed, "(-100, 100) m/s")
-        if len(self.leader_start) != 3:
-            _fail(owner, "leader_start", self.leader_start, "(x, y, heading)")
+        self._validate_starts(owner)
         if not self.sim.control_dt <= self.episode_length <= 1e6:
             _fail(owner, "episode_length", self.episode_length, f"[{self.sim.control_dt}, 1e6] s")
         for name in ("formation_broken_distance", "collision_radius"):
             value = getattr(self, name)
             if value is not None and not 0.0 < value < 1e6:
                 _fail(owner, name, value, "(0, 1e6) or None")
+
+    def _validate_starts(self, owner: str) -> None:
+        """Starts inside the simulator's divergence box (a start outside it would end the
+        first step as diverged) with bounded headings."""
+        box = self.sim.divergence_position
+        inside = f"(-{box:g}, {box:g}) m (sim.divergence_position)"
+        x, y, heading = self.leader_start
+        for name, value in (("leader_start[0]", x), ("leader_start[1]", y)):
+            if not abs(value) < box:
+                _fail(owner, name, value, inside)
+        if not abs(heading) <= HEADING_LIMIT:
+            _fail(owner, "leader_start[2]", heading, f"[-{HEADING_LIMIT:g}, {HEADING_LIMIT:g}] rad")
+        for i, start in enumerate(self.follower_start):
+            reach = abs(x) + abs(y) + (start.l or 0.0)
+            for name in ("x", "y"):
+                value = getattr(start, name)
+                if value is not None and not abs(value) < box:
+                    _fail(owner, f"follower_start[{i}].{name}", value, inside)
+            if start.l is not None and not reach < box:
+                _fail(owner, f"follower_start[{i}].l", start.l, inside + " from the leader")
 
     @property
     def num_followers(self) -> int:
@@ -297,7 +306,13 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scenario:
-        return _from_mapping(cls, data)
+        """A scenario from a mapping of its fields (nested mappings for the nested dataclasses);
+        a wrong type, value or unknown key raises :class:`ScenarioError` naming the field."""
+        if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
+            names = ", ".join(f.name for f in fields(cls))
+            raise ScenarioError("scenario", "", data, f"a mapping of Scenario fields ({names})")
+        unknown_field(cls, data, f"Scenario({data.get('name', 'custom')!r})", "")
+        return cls(**data)
 
     def save(self, filename: str | FilePath) -> None:
         """Write YAML (.yaml/.yml) or JSON (anything else)."""
@@ -312,13 +327,24 @@ class Scenario:
 
     @classmethod
     def load(cls, filename: str | FilePath) -> Scenario:
+        """A scenario from YAML (.yaml/.yml) or JSON; a malformed file or a bad field raises
+        :class:`ScenarioError` naming the file, the field, the value and what is expected."""
         filename = FilePath(filename)
         text = filename.read_text()
-        if filename.suffix in (".yaml", ".yml"):
-            import yaml
+        try:
+            return cls.from_dict(_parse(text, yaml_file=filename.suffix in (".yaml", ".yml")))
+        except ScenarioError as error:
+            raise error.in_file(str(filename)) from None
 
-            return cls.from_dict(yaml.safe_load(text))
-        return cls.from_dict(json.loads(text))
+
+def _parse(text: str, yaml_file: bool) -> Any:
+    import yaml
+
+    try:
+        return yaml.safe_load(text) if yaml_file else json.loads(text)
+    except (yaml.YAMLError, json.JSONDecodeError) as error:
+        kind = "YAML" if yaml_file else "JSON"
+        raise ScenarioError("scenario", "", text[:60], f"valid {kind} ({error})") from None
 
 
 def _to_plain(value: Any) -> Any:
@@ -329,9 +355,3 @@ def _to_plain(value: Any) -> Any:
     if isinstance(value, dict):
         return {k: _to_plain(v) for k, v in value.items()}
     return value
-
-
-def _from_mapping(cls: type, data: dict[str, Any] | None) -> Any:
-    if data is None:
-        return None
-    return from_dict(cls, data)

@@ -1,6 +1,8 @@
 """The compiled cache cannot go stale: any source change clears it before anything loads."""
 
 import os
+import subprocess
+import sys
 
 from formation_env import cache_guard
 
@@ -39,19 +41,39 @@ def test_a_source_change_clears_every_cache_file_once(tmp_path):
     assert not any(p.exists() for p in files)
 
 
-def test_numba_cache_dir_mirror_is_cleared_and_nothing_else(tmp_path, monkeypatch):
+def test_numba_cache_dir_entries_are_cleared_and_nothing_else(tmp_path, monkeypatch):
+    """Under NUMBA_CACHE_DIR numba files each source folder's cache under a folder of its own
+    (made here by numba itself, in a fresh process); only those of the guarded package go."""
     root = _package(tmp_path)
+    (root / "sub" / "m.py").write_text(
+        "from numba import njit\n\n\n@njit(cache=True)\ndef f(x):\n    return x + 1\n"
+    )
     user = tmp_path / "numba_cache"
-    mirror = user / root.resolve().relative_to(root.resolve().anchor)
-    mirror.mkdir(parents=True)
-    (mirror / "a.f-1.py311.nbi").write_bytes(b"x")
+    program = f"import sys; sys.path.insert(0, {str(root.parent)!r}); import pkg.sub.m as m; m.f(1)"
+    subprocess.run([sys.executable, "-c", program], check=True,
+                   env={**os.environ, "NUMBA_CACHE_DIR": str(user)})  # fmt: skip
+    ours = list(user.rglob("*.nbi"))
+    assert ours, "numba wrote no cache under NUMBA_CACHE_DIR"
     other = user / "someone_else"
     other.mkdir()
     (other / "z.f-1.py311.nbi").write_bytes(b"x")
     monkeypatch.setitem(os.environ, "NUMBA_CACHE_DIR", str(user))
     assert cache_guard.guard([root], root / "__pycache__")
-    assert not (mirror / "a.f-1.py311.nbi").exists()
+    assert not any(p.exists() for p in ours)
     assert (other / "z.f-1.py311.nbi").exists()
+
+
+def test_a_read_only_package_keeps_its_stamp_in_the_shared_cache(tmp_path, monkeypatch):
+    root = _package(tmp_path)
+    (root / "__pycache__").rmdir()
+    (root / "__pycache__").write_text("not a folder: the package is read-only here")
+    monkeypatch.setitem(os.environ, "NUMBA_CACHE_DIR", str(tmp_path / "shared"))
+    folder = cache_guard.stamp_folder(root)
+    assert folder is not None and folder.is_relative_to(tmp_path / "shared")
+    monkeypatch.delitem(os.environ, "NUMBA_CACHE_DIR")
+    monkeypatch.setitem(os.environ, "XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    folder = cache_guard.stamp_folder(root)
+    assert folder is not None and folder.is_relative_to(tmp_path / "xdg")
 
 
 def test_the_installed_packages_are_guarded():

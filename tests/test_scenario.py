@@ -45,7 +45,9 @@ INVALID = [
 
 @pytest.mark.parametrize("cls, field, value", INVALID)
 def test_invalid_parameter_names_field_value_and_range(cls, field, value):
-    with pytest.raises(ValueError, match=rf"{cls.__name__}\.{field} = .*allowed range"):
+    with pytest.raises(
+        ValueError, match=rf"{cls.__name__}\.{field} = .*(allowed range|not a finite number)"
+    ):
         cls(**{field: value})
 
 

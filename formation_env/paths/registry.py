@@ -38,7 +38,7 @@ def parameters(name: str) -> dict[str, Any]:
 
 
 def _class(name: Any) -> type[Path]:
-    if name not in PATHS:
+    if not isinstance(name, str) or name not in PATHS:
         raise ValueError(f"unknown path name {name!r}; valid names: {sorted(PATHS)}")
     return PATHS[name]
 
