@@ -7,6 +7,8 @@
 A saved model ``NAME.zip`` (Stable-Baselines3) travels with two sidecar files written by
 :func:`save`: ``NAME.policy.json`` (the algorithm and the environment options it was trained
 with) and ``NAME.normalization.npz`` (its ``VecNormalize`` observation statistics, if any).
+:func:`load` also takes a plain SB3 zip trained elsewhere (see :mod:`agents.model_files`), and
+checks every file against the others before it returns.
 """
 
 from __future__ import annotations
@@ -15,15 +17,12 @@ import json
 from pathlib import Path
 from typing import Any
 
+from agents import model_files
+from agents.model_files import ModelFileError, sidecars
 from agents.policy import LearnedPolicy, Normalization
 from baselines.base import Policy
 
 ALGORITHMS = ("ppo", "sac", "td3")
-
-
-def _sidecars(path: Path) -> tuple[Path, Path]:
-    stem = path.with_suffix("")
-    return stem.with_suffix(".policy.json"), stem.with_suffix(".normalization.npz")
 
 
 def algorithm_class(name: str) -> Any:
@@ -46,7 +45,8 @@ def save(
     path = Path(path).with_suffix(".zip")
     path.parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
-    info, stats = _sidecars(path)
+    info, stats = sidecars(path)
+    metadata = {**metadata, "normalize_observations": normalization is not None}
     info.write_text(json.dumps(metadata, indent=2))
     if normalization is not None:
         normalization.save(stats)
@@ -55,20 +55,61 @@ def save(
     return path
 
 
-def load(path: str | Path, deterministic: bool = True) -> LearnedPolicy:
-    """A :class:`LearnedPolicy` from a model saved by :func:`save` (CPU)."""
+def load(
+    path: str | Path,
+    deterministic: bool = True,
+    *,
+    options: dict[str, Any] | None = None,
+    normalization: str | Path | None = None,
+) -> LearnedPolicy:
+    """A :class:`LearnedPolicy` from a saved model (CPU), its files checked first: the zip is
+    a readable SB3 model whose algorithm is the sidecar's, the observation statistics are
+    present when the sidecar says the model was trained with them and match its observation
+    size, and the observation the policy builds is the one the model takes. Any disagreement
+    is a :class:`ModelFileError` naming the file.
+
+    A plain SB3 zip (no ``.policy.json``) is loaded too: ``options`` states the env options it
+    was trained with (``action_type``, ``slip_signals``, ``mu_estimate``; default torque, no
+    optional blocks), ``normalization`` a ``vecnormalize.pkl`` or ``.npz`` of its observation
+    statistics (default: ``vecnormalize.pkl`` beside it, if any, as rl_zoo3 writes it)."""
     path = Path(path)
     if path.suffix != ".zip":
         path = path.with_suffix(".zip")
-    info, stats = _sidecars(path)
     if not path.exists():
         raise FileNotFoundError(f"no saved model at {path}")
-    if not info.exists():
-        raise FileNotFoundError(f"{path} has no {info.name} beside it (written by agents.save)")
-    metadata = json.loads(info.read_text())
-    model = algorithm_class(metadata["algo"]).load(path, device="cpu")
-    normalization = Normalization.load(stats) if stats.exists() else None
-    return LearnedPolicy(model, metadata, normalization, deterministic)
+    info, stats = sidecars(path)
+    algo = model_files.algorithm_in_zip(path)
+    if info.exists():
+        if options is not None:
+            raise ValueError(f"agents.load: {info.name} records the env options; drop options=")
+        metadata = model_files.read_metadata(info)
+        if metadata["algo"] != algo:
+            raise ModelFileError(info, f"says algo {metadata['algo']!r}; {path.name} holds {algo}")
+    else:
+        metadata = model_files.plain_metadata(algo, options)
+        beside = path.parent / "vecnormalize.pkl"
+        if normalization is None and beside.exists():
+            normalization = beside
+    stats = Path(normalization) if normalization is not None else stats
+    if not stats.exists() and (normalization is not None or metadata.get("normalize_observations")):
+        raise ModelFileError(
+            stats, "is missing: the model was trained on normalised observations, and without "
+            "their statistics it would act on wrongly scaled inputs",
+        )  # fmt: skip
+    statistics = model_files.read_normalization(stats) if stats.exists() else None
+    try:
+        model = algorithm_class(algo).load(path, device="cpu")
+    except Exception as error:  # noqa: BLE001 (SB3 raises many kinds on a damaged zip)
+        raise ModelFileError(
+            path, f"could not be loaded as a {algo} model ({type(error).__name__}: {error})"
+        ) from None
+    if statistics is not None:
+        model_files.check_normalization(stats, statistics, int(model.observation_space.shape[0]))
+    try:
+        return LearnedPolicy(model, metadata, statistics, deterministic)
+    except ValueError as error:
+        hint = "" if info.exists() else "; pass the env options it was trained with as options="
+        raise ModelFileError(path, f"{error}{hint}") from None
 
 
 def resolve(name: str) -> Policy:
@@ -83,6 +124,7 @@ def resolve(name: str) -> Policy:
 __all__ = [
     "ALGORITHMS",
     "LearnedPolicy",
+    "ModelFileError",
     "Normalization",
     "algorithm_class",
     "load",
