@@ -7,9 +7,10 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import wrappers
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from formation_env.episode import (
     REAL_KINDS,
@@ -19,6 +20,7 @@ from formation_env.episode import (
     real_actions,
     resolve,
 )
+from formation_env.face_order import warn_step_after_end
 from formation_env.face_render import FaceRendering
 from formation_env.scenario import Scenario
 
@@ -97,7 +99,11 @@ class FormationParallelEnv(ParallelEnv):
     of ``collision_radius`` overlap), or on numerical divergence; ``info["termination"]`` says
     which as an int code — 0 none, 1 diverged, 2 collision, 3 formation_broken
     (``formation_env.TERMINATION_NAMES[code]``): infos hold numbers only, so TorchRL and RLlib
-    can spec them.
+    can spec them. After the end, ``step`` simulates nothing: it warns once (PettingZoo's
+    "step() called after all agents are terminated or truncated") and returns five empty
+    dicts, as PettingZoo's order enforcing does for the AEC env; ``step`` before the first
+    ``reset`` raises ``ResetNeeded``. The AEC ``env`` checks each agent's action on its own
+    turn (a NaN is refused there, nothing changed).
 
     ## Arguments
     ``parallel_env(scenario="paper_b_mu03", render_mode=None, **overrides)``: a preset name, a
@@ -145,6 +151,8 @@ class FormationParallelEnv(ParallelEnv):
         self.possible_agents = [f"follower_{j}" for j in range(self.scenario.num_followers)]
         self._agent_set = frozenset(self.possible_agents)
         self.agents: list[str] = []
+        self._episode: int | None = None  # None: never reset; the warned-after-end episode below
+        self._warned_episode: int | None = None
         self._rendering = FaceRendering(self.scenario, render_mode)
         n = self.episodes.observation_size
         self._observation_space = spaces.Box(-1e6, 1e6, (n,), np.float32)
@@ -178,6 +186,7 @@ class FormationParallelEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         observations = self.episodes.reset(seed=seed)[0]
         self.agents = list(self.possible_agents)
+        self._episode = 0 if self._episode is None else self._episode + 1
         self._rendering.reset()
         infos = dict(zip(self.agents, follower_infos(self.episodes.reset_info()), strict=True))
         return {a: observations[j] for j, a in enumerate(self.agents)}, infos
@@ -187,8 +196,8 @@ class FormationParallelEnv(ParallelEnv):
             raise ActionTypeError(
                 f"actions must be a dict agent name → (2,) array; got {type(actions).__name__}"
             )
-        if not self.agents:  # after the end: nothing lives (PettingZoo convention)
-            return {}, {}, {}, {}, {}
+        if not self.agents:
+            return self._step_without_agents()
         if actions.keys() != self._agent_set:
             unknown = sorted(set(actions) - self._agent_set)
             if unknown:
@@ -205,12 +214,7 @@ class FormationParallelEnv(ParallelEnv):
             or batch.shape != (1, len(self.possible_agents), 2)
         ):
             for agent in self.possible_agents:
-                try:
-                    action = real_actions(actions[agent], agent)
-                except (TypeError, ValueError) as error:
-                    raise ActionTypeError(f"action of {agent} is not numeric: {error}") from None
-                if action.shape != (2,):
-                    raise ValueError(f"action of {agent} has shape {action.shape}; expected (2,)")
+                self.check_action(agent, actions[agent])
             raise ValueError(f"actions {actions!r} are not one (2,) array per agent")
         result = self.episodes.step(batch, self.possible_agents)
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
@@ -226,6 +230,27 @@ class FormationParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def check_action(self, agent: str, action: Any) -> np.ndarray:
+        """``agent``'s action as a (2,) float array, or ``ActionTypeError`` (not real numbers)
+        / ``ValueError`` (wrong shape, NaN or inf) naming the agent; changes nothing."""
+        try:
+            checked = real_actions(action, agent)
+        except (TypeError, ValueError) as error:
+            raise ActionTypeError(f"action of {agent} is not numeric: {error}") from None
+        if checked.shape != (2,):
+            raise ValueError(f"action of {agent} has shape {checked.shape}; expected (2,)")
+        if not np.isfinite(checked).all():
+            raise ValueError(f"non-finite action for {agent}: {checked.tolist()}")
+        return checked
+
+    def _step_without_agents(self):
+        if self._episode is None:
+            raise ResetNeeded("reset() needs to be called before step()")
+        if self._warned_episode != self._episode:
+            self._warned_episode = self._episode
+            warn_step_after_end("every agent is terminated or truncated", "five empty dicts")
+        return {}, {}, {}, {}, {}
 
     def state(self) -> np.ndarray:
         """The global state: every robot's plant state, leader first, flattened (SI units)."""
@@ -250,9 +275,22 @@ def parallel_env(scenario: str | Scenario = "paper_b_mu03", **kwargs: Any) -> Fo
     return FormationParallelEnv(scenario, **kwargs)
 
 
-def raw_env(scenario: str | Scenario = "paper_b_mu03", **kwargs: Any):
+class FormationAECEnv(parallel_to_aec_wrapper):
+    """PettingZoo's AEC view of :class:`FormationParallelEnv` that checks each agent's action
+    on its own turn: a bad action raises there (naming the agent) and changes nothing, instead
+    of being stored and failing on the last agent's turn — which left the env stuck."""
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        live = not (self.terminations.get(agent) or self.truncations.get(agent))
+        if live and action is not None:
+            action = self.env.check_action(agent, action)
+        super().step(action)
+
+
+def raw_env(scenario: str | Scenario = "paper_b_mu03", **kwargs: Any) -> FormationAECEnv:
     """The AEC version, unwrapped (PettingZoo habit)."""
-    return parallel_to_aec(parallel_env(scenario, **kwargs))
+    return FormationAECEnv(parallel_env(scenario, **kwargs))
 
 
 def env(scenario: str | Scenario = "paper_b_mu03", **kwargs: Any):

@@ -7,8 +7,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from formation_env.episode import FormationEpisodes, follower_infos, real_actions, resolve
+from formation_env.face_order import warn_step_after_end
 from formation_env.face_render import FaceRendering
 from formation_env.scenario import Scenario
 
@@ -42,7 +44,9 @@ class FollowerEnv(gym.Env):
     ## Episode End
     Truncation at the scenario's episode length; termination when the formation is broken, on
     collision or on divergence (``info["termination"]``: an int code, names in
-    ``formation_env.TERMINATION_NAMES``).
+    ``formation_env.TERMINATION_NAMES``). A ``step`` after the end simulates nothing: it warns
+    once and returns the last observation, reward 0.0, the same terminated/truncated flags
+    and the last info; a ``step`` before ``reset`` raises ``ResetNeeded``.
 
     ## Arguments
     ``scenario`` (preset name, file or Scenario), ``follower`` (index into the followers),
@@ -86,6 +90,8 @@ class FollowerEnv(gym.Env):
         self.observation_space = spaces.Box(-1e6, 1e6, (n,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self._rendering = FaceRendering(self.scenario, render_mode)
+        self._last: tuple | None = None  # the result of the step that ended the episode
+        self._has_reset = self._last_warned = False
 
     def reset(
         self, *, seed: int | None = None, options: dict | None = None
@@ -96,9 +102,14 @@ class FollowerEnv(gym.Env):
         self._seeded = True
         observations = self.episodes.reset(seed=seed)
         self._rendering.reset()
+        self._last, self._has_reset, self._last_warned = None, True, False
         return observations[0, 0], follower_infos(self.episodes.reset_info())[0]
 
     def step(self, action: np.ndarray):
+        if not self._has_reset:
+            raise ResetNeeded("reset() needs to be called before step()")
+        if self._last is not None:
+            return self._step_after_end()
         action = real_actions(action, "the follower")
         if action.shape != (2,):
             raise ValueError(f"action has shape {action.shape}; expected (2,)")
@@ -108,7 +119,21 @@ class FollowerEnv(gym.Env):
         truncated = bool(result.truncated[0]) and not terminated
         if self.render_mode == "human":
             self.render()
-        return result.observations[0, 0], float(result.rewards[0, 0]), terminated, truncated, info
+        outcome = (result.observations[0, 0], float(result.rewards[0, 0]), terminated, truncated,
+                   info)  # fmt: skip
+        if terminated or truncated:
+            self._last = outcome
+        return outcome
+
+    def _step_after_end(self):
+        observation, _, terminated, truncated, info = self._last
+        if not self._last_warned:
+            warn_step_after_end(
+                "terminated" if terminated else "truncated",
+                "the last observation, reward 0.0 and the same terminated/truncated flags",
+            )
+        self._last_warned = True
+        return observation, 0.0, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         return self._rendering.render(self.episodes.sim)

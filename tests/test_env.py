@@ -46,7 +46,8 @@ def test_truncation_at_exactly_the_episode_length():
         assert not any(terminations.values())
         assert all(truncations.values()) == (step == 50)
     assert e.agents == []
-    assert e.step({}) == ({}, {}, {}, {}, {})
+    with pytest.warns(UserWarning, match="after the episode ended"):
+        assert e.step({}) == ({}, {}, {}, {}, {})
 
 
 def _trace(seed, steps=1000):
