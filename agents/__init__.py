@@ -113,8 +113,9 @@ def load(
 
 
 def resolve(name: str) -> Policy:
-    """A follower policy by baseline name, or a saved model by its path (ends in .zip)."""
-    if name.endswith(".zip"):
+    """A follower policy by baseline name, or a saved model by its path (ends in .zip, or
+    names a folder)."""
+    if name.endswith(".zip") or "/" in name or "\\" in name:
         return load(name)
     import baselines
 

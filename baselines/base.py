@@ -29,13 +29,24 @@ class Policy:
     action_type: ClassVar[str] = "torque"  # "torque" or "unicycle"
     plants: ClassVar[tuple[str, ...]] = ("kinematic", "rigid", "slip")
     requires: ClassVar[dict[str, Any]] = {}
+    paired_leader: ClassVar[str | None] = None
+    """The leader law the source paper runs with this follower law (``--leader paired``)."""
 
-    def check_plant(self, plant: str) -> None:
-        """``ValueError`` naming the policy and the plant if it cannot drive that plant."""
+    def check_plant(self, plant: str, scenario: str | None = None) -> None:
+        """``ValueError`` naming the policy, the plant (and the ``scenario`` that has it, when
+        given) if the policy cannot drive that plant."""
         if plant not in self.plants:
+            where = f" of scenario {scenario!r}" if scenario else ""
             raise ValueError(
-                f"policy {self.name!r} cannot drive the {plant!r} plant; "
+                f"policy {self.name!r} cannot drive the {plant!r} plant{where}; "
                 f"it supports {list(self.plants)}"
+            )
+
+    def check_role(self, role: str, label: str | None = None) -> None:
+        """``ValueError`` if this policy does not drive ``role`` ("leader" or "followers")."""
+        if self.role != role:
+            raise ValueError(
+                f"policy {label or self.name!r} drives the {self.role}, not the {role}"
             )
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:

@@ -141,6 +141,7 @@ class LPsiSlip(_LPsiDynamic):
     description = "l-psi input-output linearisation, third order, slip model with known mu"
     plants = ("slip",)
     requires = {"model": "slip", "mu": True}
+    paired_leader = "leader_slip"  # paper B's B4
 
     def __init__(
         self,

@@ -271,7 +271,8 @@ class FormationEpisodes:
         self.residual = None
         if self.config.residual is not None:
             self.residual = baselines.make(self.config.residual)
-            self.residual.check_plant(scenario.plant)
+            self.residual.check_role("followers", self.config.residual)
+            self.residual.check_plant(scenario.plant, scenario.name)
             wanted = self.config.action_type
             if wanted is not None and wanted != self.residual.action_type:
                 raise ValueError(
@@ -289,7 +290,8 @@ class FormationEpisodes:
             )
         leader_name = self.config.leader_policy or scenario.leader_policy
         self.leader = baselines.make(leader_name, scenario=scenario)
-        self.leader.check_plant(scenario.plant)
+        self.leader.check_role("leader", leader_name)
+        self.leader.check_plant(scenario.plant, scenario.name)
         followers = scenario.num_followers
         self.learners = np.arange(followers) if learners is None else np.array(learners, np.int64)
         chosen = self.learners.tolist()
@@ -301,7 +303,8 @@ class FormationEpisodes:
         self.teammates = None
         if self.learners.size < followers:
             self.teammates = baselines.make(teammates or "lpsi_io")
-            self.teammates.check_plant(scenario.plant)
+            self.teammates.check_role("followers", teammates or "lpsi_io")
+            self.teammates.check_plant(scenario.plant, scenario.name)
         types = [
             self.action_type if j in self.learners else self.teammates.action_type
             for j in range(followers)

@@ -4,32 +4,63 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 
 def add_parsers(sub) -> None:
-    t = sub.add_parser("train", help="train RL followers with Stable-Baselines3")
-    t.add_argument("--algo", choices=["ppo", "sac", "td3"], default=None)
-    t.add_argument("--scenario", default=None, help="preset or .yaml/.json (default: random)")
-    t.add_argument("--timesteps", type=int, default=None, help="total timesteps (follower slots)")
-    t.add_argument("--num-formations", type=int, default=None, dest="num_formations")
-    t.add_argument("--seed", type=int, default=None)
-    t.add_argument("--out", default=None, help="run folder (default: runs/ppo)")
-    t.add_argument("--config", default=None, help="YAML/JSON TrainConfig (flags override it)")
+    from train.config import TrainConfig  # a plain dataclass: cheap
+
+    d = TrainConfig()
+    t = sub.add_parser(
+        "train", help="train RL followers with Stable-Baselines3",
+        description="Train follower policies (parameter sharing: one network for every "
+        "follower) with Stable-Baselines3 on the batched VecEnv; keeps the best checkpoint on "
+        "held-out episodes and writes the learning curve (docs/training.md). Options left out "
+        "take TrainConfig's defaults (train/config.py), or the --config file's values.",
+    )  # fmt: skip
+    t.add_argument("--algo", choices=["ppo", "sac", "td3"], default=None,
+                   help=f"the algorithm (default: {d.algo})")  # fmt: skip
+    t.add_argument(
+        "--scenario",
+        default=None,
+        help=f"training scenario, preset or .yaml/.json (default: {d.scenario})",
+    )
+    t.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help=f"total timesteps, in follower slots (default: {d.timesteps:_})",
+    )
+    t.add_argument("--num-formations", type=int, default=None, dest="num_formations",
+                   help="formations simulated in parallel, each giving one slot per follower "
+                   f"(default: {d.num_formations})")  # fmt: skip
+    t.add_argument("--seed", type=int, default=None, help=f"training seed (default: {d.seed})")
+    t.add_argument("--out", default=None, help=f"run folder (default: {d.out})")
+    t.add_argument(
+        "--config",
+        default=None,
+        help="YAML/JSON TrainConfig (train/config.py); flags given override it",
+    )
     t.add_argument("--residual", default=None, help="learn a residual on this baseline")
     t.add_argument("--resume", action="store_true", help="continue OUT/final_model.zip")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_train)
 
-    e = sub.add_parser("evaluate", help="evaluate policies on held-out scenarios")
+    e = sub.add_parser(
+        "evaluate", help="evaluate policies on held-out scenarios",
+        description="Score follower policies (baseline names and/or saved models) on the SAME "
+        "seeded episodes of each scenario: time-averaged Procrustes distance, l-psi errors, "
+        "effort, reward and broken share, mean with 95%% confidence intervals; writes "
+        "results.md, results.json and figures.",
+    )  # fmt: skip
     e.add_argument(
         "--policies",
         default="lpsi_io,lpsi_slip,itvsmc",
-        help="comma-separated baseline names and/or saved model paths (.zip)",
+        help="comma-separated follower baselines (`formation baselines`) and/or saved model "
+        "paths (.zip; plain SB3 zips too)",
     )
     e.add_argument("--scenarios", default="held_out", help="comma-separated scenario names")
-    e.add_argument("--episodes", type=int, default=64)
+    e.add_argument("--episodes", type=int, default=64, help="episodes per policy and scenario")
     e.add_argument(
         "--seed",
         type=int,
@@ -38,6 +69,24 @@ def add_parsers(sub) -> None:
     )
     e.add_argument("--out", default="results/evaluation", help="output folder")
     e.set_defaults(func=_evaluate)
+
+    p = sub.add_parser(
+        "plot", help="draw the learning curve of training runs",
+        description="Draw learning_curve.png (held-out mean d_P and broken share vs "
+        "timesteps) from the evaluations.json of one or more training run folders.",
+    )  # fmt: skip
+    p.add_argument("runs", nargs="+", help="training run folders (each with evaluations.json)")
+    p.add_argument(
+        "--out", default=None, help="output image (None: RUN/learning_curve.png of the first run)"
+    )
+    p.add_argument(
+        "--baseline",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a reference line, e.g. lpsi_kinematic=0.12 (repeatable)",
+    )
+    p.set_defaults(func=_plot)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -84,5 +133,22 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(0)
+def _plot(args: argparse.Namespace) -> int:
+    from train import report
+
+    runs = {}
+    for folder in map(Path, args.runs):
+        if not (folder / "evaluations.json").is_file():
+            raise FileNotFoundError(f"{folder} has no evaluations.json (a `formation train` run)")
+        runs[folder.name if folder.name not in runs else str(folder)] = folder
+    lines = {}
+    for item in args.baseline:
+        name, _, value = item.partition("=")
+        try:
+            lines[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--baseline {item!r}: expected NAME=VALUE (metres)") from None
+    out = Path(args.out) if args.out else Path(args.runs[0]) / "learning_curve.png"
+    report.learning_curve(runs, out, lines)
+    print(f"wrote {out}")
+    return 0

@@ -44,24 +44,116 @@ def _baselines(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("reproduce", help="run the papers' reference experiments")
-    rep.add_argument("paper", nargs="?", default="paper-b", choices=["paper-a", "paper-b", "all"])
-    rep.add_argument("--out", default="results", help="output folder (default: results/)")
-    rep.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
+DESCRIPTION = """formation-env: leader-follower formation control of wheeled mobile robots with
+wheel slip. Reproduce the papers' experiments, list the scenarios and baseline controllers,
+render a run to a video, train RL followers and evaluate policies on held-out episodes."""
+
+EPILOG = """examples:
+  formation reproduce paper-b             paper B's experiments -> results/
+  formation evaluate --policies lpsi_io,lpsi_kinematic --episodes 16
+  formation render paper_b_mu07 --policy lpsi_io --out b2.mp4 --seconds 10
+  formation train --timesteps 200000 --out runs/ppo
+  formation plot runs/ppo                 the learning curve of a training run
+Run `formation COMMAND --help` for a command's options (with their defaults)."""
+
+
+class _Defaults(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, except None and False (flags, and options whose help
+    says what leaving them out means)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default in (None, False) or "default" in (action.help or ""):
+            return action.help or ""
+        return super()._get_help_string(action)
+
+
+def _build() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    parser = argparse.ArgumentParser(
+        prog="formation", description=DESCRIPTION, epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )  # fmt: skip
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    rep = sub.add_parser(
+        "reproduce", help="run the papers' reference experiments",
+        description="Run the reference experiments of paper A (ITVSMC, kinematic) and/or paper "
+        "B (l-psi control with wheel slip), check them against the reproduction criteria "
+        "(docs/reproduction.md) and write results.json, results.md and the figures.",
+    )  # fmt: skip
+    rep.add_argument("paper", nargs="?", default="paper-b", choices=["paper-a", "paper-b", "all"],
+                     help="which paper's experiments")  # fmt: skip
+    rep.add_argument("--out", default="results", help="output folder")
+    rep.add_argument("--jobs", type=int, default=None, help="worker processes (default: the cores)")
     rep.set_defaults(func=_reproduce)
-    sub.add_parser("scenarios", help="list the scenario presets").set_defaults(func=_scenarios)
-    sub.add_parser("baselines", help="list the baseline policies").set_defaults(func=_baselines)
+    sub.add_parser(
+        "scenarios", help="list the scenario presets",
+        description="List the scenario presets (a .yaml/.json file works wherever a name does).",
+    ).set_defaults(func=_scenarios)  # fmt: skip
+    sub.add_parser(
+        "baselines", help="list the baseline policies",
+        description="List the scripted baseline policies: role, action type, plants, model.",
+    ).set_defaults(func=_baselines)  # fmt: skip
     from train import render_command  # cheap: loads nothing heavy until the command runs
 
     render_command.add_parser(sub)
     from train import cli as train_cli  # its commands need the `train` extra only when run
 
     train_cli.add_parsers(sub)
-    args = parser.parse_args(argv)
-    return args.func(args)
+    width = max(len(a.dest) for a in sub._choices_actions)
+    parser.description += "\n\ncommands:\n" + "\n".join(
+        f"  {a.dest:{width}s}  {a.help}" for a in sub._choices_actions
+    )
+    sub.help = argparse.SUPPRESS  # listed above: argparse's own listing wraps badly
+    for command in sub.choices.values():
+        command.formatter_class = _Defaults
+        command.add_argument("--debug", action="store_true",
+                             help="show the full traceback of an error")  # fmt: skip
+    return parser, dict(sub.choices)
+
+
+def _required_later(commands: dict[str, argparse.ArgumentParser]) -> dict[str, list]:
+    """Required options are checked after unknown flags, so that a misspelled ``--polcy`` is
+    reported as unknown (with a suggestion) rather than as a missing ``--policy``."""
+    later = {}
+    for name, command in commands.items():
+        later[name] = [a for a in command._actions if a.required and a.option_strings]
+        for action in later[name]:
+            action.required = False
+    return later
+
+
+def _unknown(command: argparse.ArgumentParser, unknown: list[str]) -> str:
+    import difflib
+
+    flags = [f for a in command._actions for f in a.option_strings if f.startswith("--")]
+    text = "unrecognized arguments: " + " ".join(unknown)
+    for word in unknown:
+        close = difflib.get_close_matches(word.split("=")[0], flags, n=1)
+        if word.startswith("-") and close:
+            text += f" (did you mean {close[0]}?)"
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser, commands = _build()
+    later = _required_later(commands)
+    args, unknown = parser.parse_known_args(argv)
+    command = commands[args.command]
+    if unknown:
+        command.error(_unknown(command, unknown))
+    missing = [a.option_strings[0] for a in later[args.command] if getattr(args, a.dest) is None]
+    if missing:
+        command.error(f"the following arguments are required: {', '.join(missing)}")
+    try:
+        return args.func(args)
+    except (ValueError, OSError) as error:  # the user's input: one line, no traceback
+        if args.debug:
+            raise
+        print(f"formation {args.command}: error: {error} (--debug shows the traceback)",
+              file=sys.stderr)  # fmt: skip
+        return 1
+    except KeyboardInterrupt:
+        print(f"formation {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -93,7 +93,7 @@ def run_episodes(
     reward, the termination rules (formation broken, collision, divergence) and the errors are
     the env's, computed once. Episode k of ``seed`` is formation k of
     ``BatchSim(scenario, episodes, seed=seed)``."""
-    policy.check_plant(scenario.plant)
+    policy.check_plant(scenario.plant, scenario.name)
     run = FormationEpisodes(scenario, episodes, EnvConfig(action_type=policy.action_type))
     run.reset(simulator_seed=seed)
     policy.reset(run.view)
@@ -173,6 +173,9 @@ def evaluate(
     labels = [p if isinstance(p, str) else p.name for p in policies]
     if len(set(labels)) != len(labels):
         raise ValueError(f"policies must be distinct, got {labels}")
+    for label, policy in zip(labels, resolved, strict=True):  # fail before anything runs
+        policy.check_role("followers", label)
+        policy.check_plant(base.plant, base.name)
     for label, policy in zip(labels, resolved, strict=True):
         selected = getattr(policy, "metadata", {}).get("eval_seed")
         if selected is not None and selected == seed:

@@ -23,8 +23,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--policy", required=True, help="follower baseline (`formation baselines`)")
     parser.add_argument(
-        "--leader", default=None, help="leader baseline (default: the scenario's leader_policy)"
-    )
+        "--leader", default=None,
+        help="leader baseline; 'paired': the leader the source paper runs with --policy "
+        "(lpsi_slip -> leader_slip, paper B's B4); None: the scenario's leader_policy",
+    )  # fmt: skip
     parser.add_argument("--out", required=True, help="output video: file.mp4 or file.gif")
     parser.add_argument(
         "--seconds",
@@ -47,6 +49,21 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return parser
 
 
+def _leader(asked: str | None, followers, scenario) -> tuple[str, str]:
+    """The leader's name and why it was chosen."""
+    paired = type(followers).paired_leader
+    if asked == "paired":
+        if paired is None:
+            return scenario.leader_policy, f"{followers.name} has no paired leader: the scenario's"
+        return paired, f"the leader paired with {followers.name} in its source paper"
+    if asked is not None:
+        return asked, "--leader"
+    why = f"scenario {scenario.name}'s leader_policy"
+    if paired is not None and paired != scenario.leader_policy:
+        why += f"; its paper pairs {followers.name} with {paired}: --leader paired"
+    return scenario.leader_policy, why
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the rollout, rendering every round(1 / (fps · control_dt)) control steps, and write
     the video. Returns the process exit status."""
@@ -67,8 +84,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"render: --seconds {seconds!r} is outside [{dt}, 1e6]")
     steps = int(round(seconds / dt))
     every = max(1, int(round(1.0 / (args.fps * dt))))
-    leader = baselines.make(args.leader or scenario.leader_policy, scenario=scenario)
     followers = baselines.make(args.policy)
+    leader_name, why = _leader(args.leader, followers, scenario)
+    print(f"leader: {leader_name} ({why}); followers: {args.policy}")
+    leader = baselines.make(leader_name, scenario=scenario)
     renderer = Renderer(
         scenario, width=args.width, height=args.height, view=args.view, window=args.window
     )

@@ -3,7 +3,8 @@
 Writes into ``config.out``: ``config.yaml`` (the resolved configuration), ``final_model.zip``
 and ``best_model.zip`` (+ their ``.policy.json`` / ``.normalization.npz`` sidecars, see
 :mod:`agents`), ``vecnormalize.pkl`` (the full VecNormalize state, for ``--resume``),
-``checkpoints/``, ``evaluations.json`` (held-out evaluations), ``tb/`` (TensorBoard) and
+``checkpoints/``, ``evaluations.json`` (held-out evaluations) and its ``learning_curve.png``,
+``tb/`` (TensorBoard) and
 ``summary.json`` (timesteps, wall-clock time, env-steps/s, fraction of the time in the env).
 """
 
@@ -21,6 +22,7 @@ import agents
 from formation_env.vector import make_vec_env
 from train.callbacks import Checkpoints, HeldOutEvaluation, WallClockLimit, save_model
 from train.config import TrainConfig
+from train.progress import ProgressBar, planned_timesteps
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -60,6 +62,10 @@ def _metadata(config: TrainConfig, venv: Any) -> dict[str, Any]:
     }
 
 
+def _say(text: str) -> None:
+    print(f"formation train: {text}", flush=True)
+
+
 def _tensorboard(out: Path) -> str | None:
     try:
         import tensorboard  # noqa: F401
@@ -82,6 +88,9 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
         )
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
+    say = _say if config.progress_bar else (lambda text: None)
+    say(f"building {config.num_formations} formations of {config.scenario} (the first run on a "
+        "machine compiles the simulator: about a minute on 2 cores)")  # fmt: skip
     base = make_vec_env(config.scenario, config.num_formations, seed=config.seed, **config.env)
     metadata = _metadata(config, base)
     timed = TimedVecEnv(VecMonitor(base))
@@ -138,19 +147,25 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
         callbacks.append(WallClockLimit(config.time_limit_minutes))
     start_steps = int(model.num_timesteps)
     remaining = config.timesteps - start_steps
+    if config.progress_bar and remaining > 0:
+        callbacks.append(ProgressBar(planned_timesteps(model, remaining), f"train {config.algo}"))
     start = time.perf_counter()
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
             callback=callbacks,
-            progress_bar=config.progress_bar,
             reset_num_timesteps=not resume,
             tb_log_name="run",
         )
     wall = time.perf_counter() - start
     if evaluation is not None and remaining > 0:
+        say(f"final evaluation: {config.eval_episodes} episodes of {config.eval_scenario}")
         evaluation.evaluate()  # the final policy is a candidate for best_model too
     save_model(model, final, metadata)
+    if (out / "evaluations.json").is_file():
+        from train import report
+
+        report.learning_curve({out.name: out}, out / "learning_curve.png")
     if isinstance(model.get_env(), VecNormalize):
         model.get_env().save(str(out / "vecnormalize.pkl"))
     steps = int(model.num_timesteps) - start_steps
