@@ -135,3 +135,11 @@ def stamp_folder(root: Path) -> Path | None:
     candidates.append(root / "__pycache__")
     candidates += [base / subpath for base in shared_cache_folders()[1 if user else 0 :]]
     return next((c for c in candidates if _writable(c)), None)
+
+
+def is_warm() -> bool:
+    """Whether the compiled cache of the installed package holds entries (False on a fresh
+    install or after a source change: the next run compiles first — commands say so)."""
+    return any(
+        path.suffix == ".nbi" for folder in cache_folders(packages()) for path in folder.glob("*")
+    )

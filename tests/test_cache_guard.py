@@ -82,3 +82,15 @@ def test_the_installed_packages_are_guarded():
     assert (roots[0] / "__pycache__" / cache_guard.STAMP).read_text() == cache_guard.fingerprint(
         roots
     )
+
+
+def test_is_warm_says_whether_anything_compiled_is_cached(tmp_path, monkeypatch):
+    from formation_env import parallel_env
+
+    parallel_env("paper_b_mu07").reset(seed=0)  # compiles (or loads) and caches the kernels
+    assert cache_guard.is_warm()
+    root = _package(tmp_path)
+    monkeypatch.setattr(cache_guard, "packages", lambda: [root])
+    assert not cache_guard.is_warm()
+    (root / "__pycache__" / "m.f-1.py311.nbi").write_bytes(b"x")
+    assert cache_guard.is_warm()

@@ -89,8 +89,10 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
     say = _say if config.progress_bar else (lambda text: None)
-    say(f"building {config.num_formations} formations of {config.scenario} (the first run on a "
-        "machine compiles the simulator: about a minute on 2 cores)")  # fmt: skip
+    from formation_env import cache_guard
+
+    compiling = "" if cache_guard.is_warm() else "; compiling the simulator first (first run only)"
+    say(f"building {config.num_formations} formations of {config.scenario}{compiling}")
     base = make_vec_env(config.scenario, config.num_formations, seed=config.seed, **config.env)
     metadata = _metadata(config, base)
     timed = TimedVecEnv(VecMonitor(base))

@@ -17,6 +17,10 @@ from tqdm import tqdm
 PAPERS = ("paper-a", "paper-b")
 REPORT_EVERY = 500
 """Control steps between progress reports from a worker."""
+COMPILING = (
+    "compiling the simulator for this machine (first run only, or after a source change; "
+    "about 45 s on 2 cores)"
+)
 
 
 def _experiments(paper: str) -> dict[str, tuple[str, int]]:
@@ -67,9 +71,15 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
     manager = multiprocessing.Manager()
     progress_queue = manager.Queue()
     total = sum(steps for _, steps in plan.values())
+    from formation_env import cache_guard
+
+    cold = not cache_guard.is_warm()
+    if cold:
+        print(COMPILING, flush=True)
+    desc = "reproduce (compiling first)" if cold else "reproduce"
     with (
         ProcessPoolExecutor(max_workers=jobs) as pool,
-        tqdm(total=total, unit="step", unit_scale=True, desc="reproduce", mininterval=2.0) as bar,
+        tqdm(total=total, unit="step", unit_scale=True, desc=desc, mininterval=2.0) as bar,
     ):
         futures = [
             pool.submit(_run_one, paper, key, progress_queue) for key, (paper, _) in plan.items()
@@ -77,6 +87,9 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
         while any(not f.done() for f in futures) or not progress_queue.empty():
             try:
                 bar.update(progress_queue.get(timeout=0.2))
+                if cold:
+                    bar.set_description("reproduce", refresh=False)
+                    cold = False
             except queue.Empty:
                 pass
         for future in futures:
