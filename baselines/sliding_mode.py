@@ -34,6 +34,11 @@ BUDGETS = ("steady_state", "initial", "worst_case")
 """ITVSMC design modes: see :func:`design_itvsmc` and docs/sliding_mode.md."""
 INITIAL_LEADER = ("first_command", "bounds", "broadcast")
 """What ITVSMC's t = 0 cap assumes of the leader: see ``ITVSMCDesign.initial_leader``."""
+ON_INFEASIBLE = ("fallback", "raise")
+"""What ITVSMC does with a design the bounds do not allow: see ``ITVSMCDesign.on_infeasible``."""
+FALLBACK_L_FLOOR = 0.1
+"""Fallback design: the separation floor l_min is this × min(l_d, l0), at least 0.05 m, where
+the designed transient would bring the follower onto its leader's look-ahead point."""
 PARAMETER_NAMES = ("A", "B", "C", "t_f", "K", "Phi")
 """Per-channel parameters; ``parameters()`` returns them as ``A1``, ``A2``, … (channel 1 = l)."""
 
@@ -96,6 +101,12 @@ class ITVSMCDesign:
             that command needs it; "bounds" — any command within (V_L, W_L), decided at reset;
             "broadcast" — the broadcast at reset only (a leader at rest broadcasts (0, 0), and
             its first command can then break the cap).
+        on_infeasible: "fallback" (default) — a follower whose design the bounds do not allow
+            gets the fallback design of docs/sliding_mode.md ("Infeasible designs": its budget
+            cap dropped, its l floor raised, the t = 0 cap skipped where the leader alone
+            exceeds it), is flagged in ``design_details["feasible"]`` with a warning, and every
+            other formation keeps its own design; "raise" — a ``ValueError`` naming the design
+            field, for the whole batch.
     """
 
     speed_bound: float | None = None
@@ -110,6 +121,7 @@ class ITVSMCDesign:
     reaching_gain: Any = (0.05, 0.02)
     boundary_ratio: float = 0.2
     initial_leader: str = "first_command"
+    on_infeasible: str = "fallback"
 
     def __post_init__(self) -> None:
         owner = "itvsmc"
@@ -129,6 +141,10 @@ class ITVSMCDesign:
             raise ValueError(
                 f"itvsmc.initial_leader = {self.initial_leader!r} is not one of "
                 f"{list(INITIAL_LEADER)}"
+            )
+        if self.on_infeasible not in ON_INFEASIBLE:
+            raise ValueError(
+                f"itvsmc.on_infeasible = {self.on_infeasible!r} is not one of {list(ON_INFEASIBLE)}"
             )
         if self.budget not in BUDGETS:
             raise ValueError(f"itvsmc.budget = {self.budget!r} is not one of {list(BUDGETS)}")
@@ -195,6 +211,20 @@ def initial_cap(
     """(...) the largest C for which the exactly-known t = 0 command
     u(0) = G0⁻¹(−F) − C·G0⁻¹(e0 (1 + 1/x)) stays within ``bounds`` (margin × (u1max, u2max))
     for the leader drift F; raises when the leader part alone does not fit."""
+    cap, fits = _initial_cap(initial_error, distance, relative_heading, drift,
+                             switch_ratio=switch_ratio, bounds=bounds,
+                             follower_offset=follower_offset)  # fmt: skip
+    if not np.all(fits):
+        raise ValueError(
+            "itvsmc.margin: the leader's motion alone needs more than margin × the bounds at t = 0"
+        )
+    return cap
+
+
+def _initial_cap(initial_error, distance, relative_heading, drift, *, switch_ratio, bounds,
+                 follower_offset):  # fmt: skip
+    """:func:`initial_cap` and the (...) mask of where the leader part alone fits (where it
+    does not, the cap is inf: no C can help)."""
     e0 = np.asarray(initial_error, dtype=float)
     l0 = np.asarray(distance, dtype=float)
     cos_g, sin_g = np.cos(relative_heading), np.sin(relative_heading)
@@ -206,16 +236,13 @@ def initial_cap(
     slope_v, slope_w = inverse(e0[..., 0] * peak, e0[..., 1] * peak)
     lead_v, lead_w = inverse(-drift[..., 0], -drift[..., 1])
     u1, u2 = bounds
-    if np.any(np.abs(lead_v) > u1) or np.any(np.abs(lead_w) > u2):
-        raise ValueError(
-            "itvsmc.margin: the leader's motion alone needs more than margin × the bounds at t = 0"
-        )
+    fits = (np.abs(lead_v) <= u1) & (np.abs(lead_w) <= u2)
     cap = np.full(l0.shape, np.inf)
     for lead, slope, bound in ((lead_v, slope_v, u1), (lead_w, slope_w, u2)):
         with np.errstate(divide="ignore", invalid="ignore"):
             limit = np.where(slope != 0.0, (bound + lead * np.sign(slope)) / np.abs(slope), np.inf)
         cap = np.minimum(cap, limit)
-    return cap
+    return np.where(fits, cap, np.inf), np.broadcast_to(fits, l0.shape)
 
 
 def design_itvsmc(
@@ -250,11 +277,15 @@ def design_itvsmc(
     Returns:
         ``A``, ``B``, ``C``, ``t_f``, ``K``, ``Phi`` as (..., 2) arrays (channel 1 = l,
         channel 2 = ψ), plus (...) arrays ``l_min``, ``l_max`` (the separation range the
-        design assumes), ``C_budget`` and ``C_initial`` (the two caps on C).
+        design assumes), ``C_budget`` and ``C_initial`` (the two caps on C) and ``feasible``
+        (False where the fallback design was used).
 
     Raises:
-        ValueError: naming the design field when the bounds leave no room for a design.
+        ValueError: naming the design field when the bounds leave no room for a design
+            (``design.on_infeasible == "raise"``; with "fallback" only the infeasible entries
+            change, each entry's design depending on its own inputs alone).
     """
+    strict = design.on_infeasible == "raise"
     e0 = np.asarray(initial_error, dtype=float)
     l0 = np.asarray(distance, dtype=float)
     gamma = np.asarray(relative_heading, dtype=float)
@@ -280,11 +311,14 @@ def design_itvsmc(
     phi1 = beta * k1
     l_min = l_d + np.minimum(e1, e1 * end) - 2.0 * phi1
     l_max = l_d + np.maximum(e1, e1 * end) + 2.0 * phi1
-    if np.any(l_min <= 0.0):
+    too_close = l_min <= 0.0
+    if strict and np.any(too_close):
         raise ValueError(
             "itvsmc.switch_ratio: the designed transient brings a follower onto its leader's "
             f"look-ahead point (l_min = {float(np.min(l_min)):.3g} m); raise switch_ratio"
         )
+    feasible = ~too_close
+    l_min = np.where(too_close, np.maximum(FALLBACK_L_FLOOR * np.minimum(l_d, l0), 0.05), l_min)
     k2 = np.maximum(eta2 + dist_1 / l_min, 2.0 * control_dt * (jump / l_min + 2.0 * w_lead) / beta)
     phi2 = beta * k2
 
@@ -299,7 +333,8 @@ def design_itvsmc(
         else:  # worst case: the leader part may point anywhere
             room = np.minimum(u1, l_f * u2) - leader_norm
         gain_norm2 = k1**2 + (l_max * k2) ** 2
-        if np.any(room**2 <= gain_norm2) or np.any(room <= 0.0):
+        no_room = (room**2 <= gain_norm2) | (room <= 0.0)
+        if strict and np.any(no_room):
             field = "budget" if design.budget == "worst_case" else "disturbance_bound"
             raise ValueError(
                 f"itvsmc.{field}: the {design.budget!r} budget is infeasible: the leader bounds "
@@ -309,16 +344,24 @@ def design_itvsmc(
             )
         demand2 = p1**2 + (l_max * p2) ** 2
         cross = p1 * k1 + l_max**2 * p2 * k2
-        root = np.sqrt(cross**2 + demand2 * (room**2 - gain_norm2))
+        root = np.sqrt(cross**2 + demand2 * np.maximum(room**2 - gain_norm2, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
             c_budget = np.where(demand2 > 0.0, (root - cross) / demand2, np.inf)
+        c_budget = np.where(no_room, np.inf, c_budget)  # fallback: the t = 0 cap alone
+        feasible = feasible & ~no_room
 
     # The exactly-known t = 0 command: u(0) = G0⁻¹(−F0) − C·G0⁻¹(e0 (1 + 1/x)), s(0) = 0.
     c_initial = np.full(l0.shape, np.inf)
     for drift in _initial_drifts(design, initial_drift, initial_bearing, l0, l_l):
-        cap = initial_cap(e0, l0, gamma, drift, switch_ratio=x, bounds=(u1, u2),
-                          follower_offset=l_f)  # fmt: skip
+        cap, fits = _initial_cap(e0, l0, gamma, drift, switch_ratio=x, bounds=(u1, u2),
+                                 follower_offset=l_f)  # fmt: skip
+        if strict and not np.all(fits):
+            raise ValueError(
+                "itvsmc.margin: the leader's motion alone needs more than margin × the bounds "
+                "at t = 0"
+            )
         c_initial = np.minimum(c_initial, cap)
+        feasible = feasible & fits
 
     c = np.minimum(np.minimum(c_budget, c_initial), design.max_surface_gain)
     t_f = x / c
@@ -333,6 +376,7 @@ def design_itvsmc(
         "l_max": l_max,
         "C_budget": c_budget,
         "C_initial": c_initial,
+        "feasible": np.broadcast_to(feasible, l0.shape).copy(),
     }
 
 
@@ -541,10 +585,19 @@ class ITVSMC(_SlidingMode):
         for name in PARAMETER_NAMES:
             self._params[name][index] = computed[name]
         shape = view.distance.shape
-        for name in ("l_min", "l_max", "C_budget", "C_initial"):
+        for name in ("l_min", "l_max", "C_budget", "C_initial", "feasible"):
             if name not in self.design_details or self.design_details[name].shape != shape:
-                self.design_details[name] = np.full(shape, np.nan)
+                self.design_details[name] = np.full(shape, True if name == "feasible" else np.nan)
             self.design_details[name][index] = computed[name]
+        infeasible = int(np.count_nonzero(~computed["feasible"]))
+        if infeasible:
+            warnings.warn(
+                f"itvsmc: {infeasible} of {computed['feasible'].size} follower designs are "
+                "infeasible within the bounds (a leader too fast for margin × the bounds, or a "
+                "transient onto the leader); they run the fallback design (docs/sliding_mode.md, "
+                "'Infeasible designs'), the others their own",
+                stacklevel=3,
+            )
 
 
 class SMC(_SlidingMode):

@@ -279,7 +279,11 @@ def test_itvsmc_initial_cap_is_tight_when_it_binds():
 def test_itvsmc_worst_case_budget_is_infeasible_with_the_default_offset():
     _, view = _view()
     with pytest.raises(ValueError, match="budget"):
-        ITVSMC(budget="worst_case").reset(view)
+        ITVSMC(budget="worst_case", on_infeasible="raise").reset(view)
+    fallback = ITVSMC(budget="worst_case")
+    with pytest.warns(UserWarning, match="infeasible"):
+        fallback.reset(view)
+    assert not fallback.design_details["feasible"].any()  # every follower runs the fallback
 
 
 def test_design_function_is_vectorised():
@@ -328,7 +332,7 @@ def test_bad_parameters_raise_naming_the_field(make, field):
 def test_disturbance_bound_too_large_for_the_budget_raises():
     _, view = _view()
     with pytest.raises(ValueError, match="disturbance_bound"):
-        ITVSMC(disturbance_bound=2.0).reset(view)
+        ITVSMC(disturbance_bound=2.0, on_infeasible="raise").reset(view)
 
 
 def _one_step(policy, leader_command=(0.5, 0.1)):
