@@ -42,3 +42,19 @@ def test_example_runs_and_prints_what_its_page_says(name, index, block, tmp_path
     with contextlib.redirect_stdout(printed):
         exec(compile(block, f"{name}[{index}]", "exec"), {"__name__": "__snippet__"})
     assert re.match(EXPECTED[(name, index)], printed.getvalue().strip()), printed.getvalue()
+
+
+def _pages():
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def test_docs_stand_alone():
+    """No page cites the project's private spec or its issue tracker, and every relative link
+    (and image) resolves to a file of the repository."""
+    for page in _pages():
+        text = page.read_text()
+        assert "SPEC" not in text and not re.search(r"\bissues?\b", text), page.name
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+            if "://" in target:
+                continue
+            assert (page.parent / target).resolve().exists(), f"{page.name}: {target}"
