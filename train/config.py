@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 ALGORITHMS = ("ppo", "sac", "td3")
+RESIDUAL_STARTS = ("baseline", "random")
 
 DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
     # 128 formations x 2 followers = 256 slots x 64 steps = 16,384 samples per update.
@@ -92,6 +93,10 @@ class TrainConfig:
     """Stop training after this many wall-clock minutes (checked every vector step)."""
     progress_bar: bool = True
     tensorboard: bool = True
+    residual_start: str = "baseline"
+    """With ``env: {residual: NAME}``: "baseline" zeroes the policy's action-mean layer so the
+    residual follower starts exactly as its baseline (train/residual_start.py); "random"
+    keeps SB3's initialisation (a small non-zero residual)."""
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
@@ -106,6 +111,11 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:
                 raise ValueError(f"TrainConfig.{name} = {value!r} must be an integer >= {low}")
+        if self.residual_start not in RESIDUAL_STARTS:
+            raise ValueError(
+                f"TrainConfig.residual_start = {self.residual_start!r} is not one of "
+                f"{list(RESIDUAL_STARTS)}"
+            )
         limit = self.time_limit_minutes
         if limit is not None and not (isinstance(limit, int | float) and limit > 0):
             raise ValueError(f"TrainConfig.time_limit_minutes = {limit!r} must be > 0 or None")

@@ -23,6 +23,7 @@ from formation_env.vector import make_vec_env
 from train.callbacks import Checkpoints, HeldOutEvaluation, WallClockLimit, save_model
 from train.config import TrainConfig
 from train.progress import ProgressBar, planned_timesteps
+from train.residual_start import start_at_baseline
 
 
 class TimedVecEnv(VecEnvWrapper):
@@ -130,6 +131,8 @@ def train(config: TrainConfig, resume: bool = False) -> dict[str, Any]:
             tensorboard_log=_tensorboard(out) if config.tensorboard else None,
             **kwargs,
         )
+        if config.env.get("residual") and config.residual_start == "baseline":
+            start_at_baseline(model)
     (out / "config.yaml").write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
     callbacks = []
     evaluation = None
