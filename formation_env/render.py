@@ -11,8 +11,9 @@
 A frame shows one formation of a :class:`~formation_env.sim.BatchSim`: the ground (μ patches
 tinted by their μ, icier blue for lower μ, a 1-2-5 metre grid), the leader's path, every robot as
 an oriented body with its two wheels, the look-ahead points with their fading trails, the desired
-slots and a readout of the time and the shape distortion d_P. The colour legend and the measured
-frame time are in docs/rendering.md. Nothing here imports matplotlib except :class:`HumanWindow`
+slots, a readout of the time and the shape distortion d_P (top left), a scale bar (bottom left)
+and a legend of the robots and marks (bottom right). The colour legend and the measured frame
+time are in docs/rendering.md. Nothing here imports matplotlib except :class:`HumanWindow`
 (lazily): the frame path is Pillow's ImageDraw on a cached background.
 """
 
@@ -59,6 +60,9 @@ WHEEL_WIDTH = 0.08  # m
 MIN_BODY_PIXELS = 14.0  # bodies smaller than this on screen are magnified (positions are not)
 TRAIL_CHUNKS = 8  # fading trails are drawn as this many polylines of constant colour
 SLOT_RADIUS = 0.3  # m (at least 4 px)
+SCALE_FRACTION = 0.2  # the scale bar's length is the 1-2-5 value nearest this share of the width
+OVERLAY_MARGIN = 8  # px between the frame's edge and the scale bar's / legend's box
+BOX = (255, 255, 255)  # the readout's, scale bar's and legend's background
 
 
 def mu_colour(mu: float) -> tuple[int, int, int]:
@@ -77,6 +81,15 @@ def _blend(a: tuple[int, ...], b: tuple[int, ...], t: float) -> tuple[int, int, 
     return tuple(int(round(x + (y - x) * t)) for x, y in zip(a, b, strict=True))
 
 
+def scale_bar_length(view_width: float) -> float:
+    """The scale bar's length (m): the 1-2-5 × 10^k value nearest (by ratio) to
+    :data:`SCALE_FRACTION` of ``view_width`` metres."""
+    target = max(view_width, 1e-9) * SCALE_FRACTION
+    power = 10.0 ** math.floor(math.log10(target))
+    candidates = [float(f"{factor * power:.12g}") for factor in (1.0, 2.0, 5.0, 10.0)]
+    return min(candidates, key=lambda length: abs(math.log(length / target)))
+
+
 def _nice_spacing(span: float) -> float:
     """A 1-2-5 × 10^k grid spacing giving roughly 6 to 15 lines over ``span`` metres."""
     raw = max(span, 1e-9) / 8.0
@@ -87,17 +100,71 @@ def _nice_spacing(span: float) -> float:
     return 10.0 * power
 
 
-_FONT: ImageFont.ImageFont | ImageFont.FreeTypeFont | None = None
+_FONTS: dict[int, ImageFont.ImageFont | ImageFont.FreeTypeFont] = {}
 
 
-def _font():
-    global _FONT
-    if _FONT is None:
+def _font(size: int = 14):
+    if size not in _FONTS:
         try:
-            _FONT = ImageFont.load_default(size=14)
+            _FONTS[size] = ImageFont.load_default(size=size)
         except TypeError:  # Pillow < 10.1: bitmap font only
-            _FONT = ImageFont.load_default()
-    return _FONT
+            _FONTS[size] = ImageFont.load_default()
+    return _FONTS[size]
+
+
+def _swatch(draw: ImageDraw.ImageDraw, kind: str, box: tuple[int, int, int, int], count: int):
+    """The legend's sample of ``kind`` drawn in ``box`` (left, top, right, bottom) px."""
+    left, top, right, bottom = box
+    middle = (top + bottom) / 2.0
+    if kind in ("leader", "followers"):  # one body-coloured cell per robot (up to 3)
+        colours = [LEADER] if kind == "leader" else FOLLOWERS[: max(1, min(count, 3))]
+        step = (right - left + 2) / 3.0
+        for k, colour in enumerate(colours):
+            cell = (left + k * step, top, left + (k + 1) * step - 3, bottom)
+            draw.rectangle(cell, fill=colour, outline=_blend(colour, (0, 0, 0), 0.5))
+    elif kind == "slot":
+        radius = (bottom - top) / 2.0
+        centre = (left + right) / 2.0
+        ring = [centre - radius, middle - radius, centre + radius, middle + radius]
+        draw.ellipse(ring, outline=(40, 40, 40))
+        inner = [ring[0] + 1, ring[1] + 1, ring[2] - 1, ring[3] - 1]
+        draw.ellipse(inner, outline=FOLLOWERS[0], width=2)
+    elif kind == "point":
+        draw.line([(left, middle), (right - 6, middle)], fill=_blend(GROUND, FOLLOWERS[0], 0.6),
+                  width=2)  # fmt: skip
+        draw.ellipse([right - 9, middle - 3, right - 3, middle + 3], fill=FOLLOWERS[0],
+                     outline=(0, 0, 0))  # fmt: skip
+    else:  # the leader's path
+        draw.line([(left, middle), (right, middle)], fill=PATH, width=2)
+
+
+def legend_rows(num_followers: int) -> list[tuple[str, str]]:
+    """(swatch kind, label) of each legend row for a formation of ``num_followers``."""
+    followers = f"followers 1-{num_followers}" if num_followers > 1 else "follower 1"
+    rows = [("leader", "leader")]
+    if num_followers:
+        rows += [("followers", followers), ("slot", "desired slots")]
+    return rows + [("point", "look-ahead points, trails"), ("path", "leader's path")]
+
+
+def legend_image(num_followers: int, font_size: int = 12) -> Image.Image:
+    """The frame legend (an RGB image on a white box with a grey rim): one row per
+    :func:`legend_rows` entry, a drawn sample then its label."""
+    font = _font(font_size)
+    rows = legend_rows(num_followers)
+    swatch, gap, pad, line = 2 * font_size, 6, 5, font_size + 5
+    measure = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    text_width = max(measure.textlength(label, font=font) for _, label in rows)
+    size = (int(2 * pad + swatch + gap + math.ceil(text_width)), 2 * pad + line * len(rows))
+    image = Image.new("RGB", size, BOX)
+    draw = ImageDraw.Draw(image)
+    draw.rectangle([0, 0, size[0] - 1, size[1] - 1], outline=(150, 150, 150))
+    for k, (kind, label) in enumerate(rows):
+        top = pad + k * line
+        box = (pad, top + 3, pad + swatch, top + line - 3)
+        _swatch(draw, kind, box, num_followers)
+        draw.text((pad + swatch + gap, top + line / 2), label, fill=TEXT, font=font, anchor="lm")
+    return image
 
 
 def path_polyline(scenario: Scenario, spacing: float = 0.1, index: int = 0) -> np.ndarray:
@@ -134,6 +201,9 @@ class Renderer:
             is cached and rebuilt only when a robot leaves it).
         window: side of the "follow" window along the frame's shorter edge, m.
         trail_length: number of past look-ahead points kept per robot (one per ``frame`` call).
+        scale_bar: draw a scale bar (bottom left; a 1-2-5 length near 1/5 of the view width).
+        legend: draw the legend of the robots and marks (bottom right; only when it takes at
+            most 30% of the width and of the height, i.e. from about 480 px wide).
 
     The trails are kept across ``frame`` calls; ``reset()`` clears them (so do a new simulator,
     another formation index, or time going backwards, i.e. a simulator reset).
@@ -147,6 +217,8 @@ class Renderer:
         view: str = "follow",
         window: float = 30.0,
         trail_length: int = 200,
+        scale_bar: bool = True,
+        legend: bool = True,
     ) -> None:
         for name, value in (("width", width), ("height", height)):
             if not isinstance(value, int | np.integer) or not 16 <= value <= 8192:
@@ -182,6 +254,10 @@ class Renderer:
         self._last_time = -math.inf
         self.camera: tuple[float, float, float] | None = None
         """(centre x m, centre y m, pixels per metre) of the last frame."""
+        self.show_scale_bar, self.show_legend = bool(scale_bar), bool(legend)
+        self.scale_bar: tuple[float, int] | None = None
+        """(length m, length px) of the last frame's scale bar; None when none was drawn."""
+        self._legend = self._build_legend() if self.show_legend else None
 
     # --- state ----------------------------------------------------------------------------
     def reset(self) -> None:
@@ -355,9 +431,46 @@ class Renderer:
 
         text = f"t = {float(sim.time[formation]):.2f} s  d_P = {distortion:.3f} m"
         box = draw.textbbox((8, 6), text, font=_font())
-        draw.rectangle([box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3], fill=(255, 255, 255))
+        draw.rectangle([box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3], fill=BOX)
         draw.text((8, 6), text, fill=TEXT, font=_font())
+        self.scale_bar = self._draw_scale_bar(draw, scale) if self.show_scale_bar else None
+        if self._legend is not None:
+            corner = (self.width - OVERLAY_MARGIN, self.height - OVERLAY_MARGIN)
+            image.paste(
+                self._legend, (corner[0] - self._legend.width, corner[1] - self._legend.height)
+            )
         return np.asarray(image, dtype=np.uint8).copy()
+
+    # --- overlays -------------------------------------------------------------------------
+    def _overlay_font_size(self) -> int:
+        return 12 if min(self.width, self.height) >= 400 else 10
+
+    def _build_legend(self) -> Image.Image | None:
+        """The cached legend, or None when it would take too much of the frame."""
+        image = legend_image(self.scenario.num_robots - 1, self._overlay_font_size())
+        fits = image.width <= 0.3 * self.width and image.height <= 0.3 * self.height
+        return image if fits else None
+
+    def _draw_scale_bar(self, draw, scale: float) -> tuple[float, int] | None:
+        """A bar of :func:`scale_bar_length` metres, labelled, in a white box at the bottom
+        left; returns (length m, length px), None on a frame too small for it."""
+        size = self._overlay_font_size()
+        if min(self.width, self.height) < 4 * size + 2 * OVERLAY_MARGIN:
+            return None
+        length = scale_bar_length(self.width / scale)
+        pixels = int(round(length * scale))
+        left = OVERLAY_MARGIN + 6
+        bar = self.height - OVERLAY_MARGIN - 7  # the bar's row
+        label = f"{length:g} m"
+        font = _font(size)
+        text = draw.textbbox((left, bar - 7), label, font=font, anchor="ls")
+        right = max(left + pixels, text[2])
+        draw.rectangle([left - 6, text[1] - 4, right + 6, bar + 6], fill=BOX)
+        draw.line([(left, bar), (left + pixels, bar)], fill=TEXT, width=3)
+        for x in (left, left + pixels):
+            draw.line([(x, bar - 5), (x, bar + 4)], fill=TEXT, width=2)
+        draw.text((left, bar - 7), label, fill=TEXT, font=font, anchor="ls")
+        return length, pixels
 
     def _draw_trails(self, draw, camera) -> None:
         count = len(self._trail)

@@ -433,10 +433,31 @@ def comparison_table(a3: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
+TABLE_HEADERS = {
+    "variant": "variant",
+    "follower": "follower",
+    "e1_ss": r"e1_ss: mean \|e1\|, 85–90 s (m)",
+    "e2_ss": r"e2_ss: mean \|e2\|, 85–90 s (rad)",
+    "rms_e1": "RMS e1 (m)",
+    "rms_e2": "RMS e2 (rad)",
+    "t_1e-3_e1": r"time to \|e1\| < 1e-3 (s)",
+    "t_1e-3_e2": r"time to \|e2\| < 1e-3 (s)",
+    "peak_v_cmd": r"peak \|v_cmd\| (m/s)",
+    "peak_omega_cmd": r"peak \|ω_cmd\| (rad/s)",
+    "clipped_steps": "clipped steps",
+    "reaching_phase": "reaching phase (s)",
+    "max_s_over_phi": r"max \|s_i\|/Φ_i",
+    "abs_s0": r"max \|s(0)\| (m or rad)",
+}
+"""Markdown header of each :func:`comparison_table` key (``|`` escaped for table cells)."""
+
+
 def markdown_table(rows: list[dict[str, Any]]) -> str:
-    """A markdown table of :func:`comparison_table` rows (for docs/sliding_mode.md)."""
+    """A markdown table of :func:`comparison_table` rows (for docs/sliding_mode.md), headed by
+    :data:`TABLE_HEADERS` (the rows keep their keys)."""
     keys = list(rows[0])
-    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    headers = [TABLE_HEADERS.get(key, key) for key in keys]
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(keys)]
     for row in rows:
         cells = []
         for key in keys:
@@ -450,164 +471,17 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
 
 
 # --- figures ---------------------------------------------------------------------------------
-_COLOURS = ("C0", "C1", "C2", "C3", "C4", "C5")
-
-
-def _figure(rows: int, columns: int, title: str, size: tuple[float, float] | None = None):
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=size or (6.0 * columns, 2.8 * rows), layout="constrained")
-    axes = figure.subplots(rows, columns, squeeze=False)
-    figure.suptitle(title)
-    return figure, axes
-
-
-def _save(figure, out_dir: FilePath, name: str, written: list[str]) -> None:
-    path = out_dir / name
-    figure.savefig(path, dpi=110)
-    written.append(str(path))
-
-
-def _thin(run: dict[str, Any], key: str, limit: int = 3000) -> tuple[np.ndarray, np.ndarray]:
-    """(t, values (F, T')) with at most ``limit`` points per line (plotting only)."""
-    t = np.asarray(run["t"])
-    values = np.asarray(run[key], dtype=float)
-    stride = max(1, t.size // limit)
-    return t[::stride], values[:, ::stride]
-
-
-def _label(run: dict[str, Any], j: int) -> str:
-    return f"follower {run['followers'][j]}"
-
-
-def _trajectories(ax, run: dict[str, Any], title: str) -> None:
-    ax.plot(run["path"]["x"], run["path"]["y"], color="0.6", ls="--", lw=1, label="reference")
-    x, y = np.asarray(run["x"]), np.asarray(run["y"])
-    ax.plot(x[0], y[0], color="k", lw=1.5, label="leader")
-    for j in range(1, x.shape[0]):
-        colour = _COLOURS[(j - 1) % len(_COLOURS)]
-        ax.plot(x[j], y[j], color=colour, lw=1, label=_label(run, j - 1))
-        ax.plot(x[j, 0], y[j, 0], "o", color=colour, ms=4)
-    ax.plot(x[0, 0], y[0, 0], "ks", ms=4)
-    ax.set(title=title, xlabel="x (m)", ylabel="y (m)", aspect="equal")
-    ax.legend(fontsize=7, loc="upper left")
-
-
-def _lines(ax, run, key, ylabel, *, style="-", prefix="", log=False, scale=None) -> None:
-    t, values = _thin(run, key)
-    if scale is not None:
-        values = values / np.asarray(scale, dtype=float)[:, None]
-    for j, line in enumerate(values):
-        data = np.abs(line) if log else line
-        ax.plot(t, data, style, color=_COLOURS[j % len(_COLOURS)], lw=1,
-                label=f"{prefix}{_label(run, j)}")  # fmt: skip
-    if log:
-        ax.set_yscale("log")
-    ax.set(xlabel="t (s)", ylabel=ylabel)
-    ax.grid(alpha=0.3)
-
-
-def _plot_run(run: dict[str, Any], name: str, out_dir: FilePath, written: list[str]) -> None:
-    title = f"{name}: {run['controller'].upper()} on {run['scenario']}"
-    figure, axes = _figure(1, 1, title, (9.0, 6.0))
-    _trajectories(axes[0, 0], run, "leader path and robots (axle centres)")
-    _save(figure, out_dir, f"{name}_trajectories.png", written)
-
-    figure, axes = _figure(3, 1, f"{title}: formation errors")
-    _lines(axes[0, 0], run, "e1", "e1 = l − l_d (m)")
-    _lines(axes[1, 0], run, "e2", "e2 = ψ − ψ_d (rad)")
-    _lines(axes[2, 0], run, "e1", "|e| (log)", log=True, prefix="|e1| ")
-    _lines(axes[2, 0], run, "e2", "|e| (log)", log=True, style=":", prefix="|e2| ")
-    axes[0, 0].legend(fontsize=7)
-    axes[2, 0].legend(fontsize=7, ncol=2)
-    _save(figure, out_dir, f"{name}_errors.png", written)
-
-    params = run["parameters"]
-    figure, axes = _figure(2, 2, f"{title}: sliding variables")
-    for channel in (1, 2):
-        ax = axes[0, channel - 1]
-        _lines(ax, run, f"s{channel}", f"s{channel}")
-        for j, phi in enumerate(params[f"Phi{channel}"]):
-            for sign in (-1, 1):
-                ax.axhline(sign * phi, color=_COLOURS[j % len(_COLOURS)], ls="--", lw=0.6)
-        _lines(axes[1, channel - 1], run, f"s{channel}", f"|s{channel}| / Φ{channel} (log)",
-               log=True, scale=params[f"Phi{channel}"])  # fmt: skip
-        axes[1, channel - 1].axhline(1.0, color="0.5", ls="--", lw=0.8)
-    axes[0, 0].legend(fontsize=7)
-    _save(figure, out_dir, f"{name}_sliding.png", written)
-
-    figure, axes = _figure(2, 1, f"{title}: control inputs (solid: before the clip, dotted: after)")
-    _inputs(axes[:, 0], run)
-    _save(figure, out_dir, f"{name}_inputs.png", written)
-
-
-def _inputs(axes, run: dict[str, Any], bounds: tuple[float, float] = (3.0, 4.0)) -> None:
-    for ax, (raw, clipped, label, bound) in zip(
-        axes,
-        (("v_cmd", "v", "v_F (m/s)", bounds[0]), ("omega_cmd", "omega", "ω_F (rad/s)", bounds[1])),
-        strict=True,
-    ):
-        _lines(ax, run, raw, label)
-        _lines(ax, run, clipped, label, style=":", prefix="clipped ")
-        for sign in (-1, 1):
-            ax.axhline(sign * bound, color="0.5", ls="--", lw=0.8)
-    axes[0].legend(fontsize=7, ncol=2)
-
-
-def _plot_a3(a3: dict[str, Any], out_dir: FilePath, written: list[str]) -> None:
-    figure, axes = _figure(2, 2, "A3: trajectories", (14.0, 10.0))
-    for ax, variant in zip(axes.ravel(), A3_VARIANTS, strict=True):
-        _trajectories(ax, a3[variant], variant)
-    _save(figure, out_dir, "A3_trajectories.png", written)
-
-    columns = (("itvsmc", "smc"), ("itvsmc_disturbed", "smc_disturbed"))
-    heading = ("without disturbance", "with 0.1 sin(2t) on v_F and ω_F")
-    figure, axes = _figure(3, 2, "A3: errors, ITVSMC (solid) vs SMC (dashed)")
-    for c, (itvsmc, smc) in enumerate(columns):
-        for run, style in ((a3[itvsmc], "-"), (a3[smc], "--")):
-            prefix = f"{run['controller']} "
-            _lines(axes[0, c], run, "e1", "e1 (m)", style=style, prefix=prefix)
-            _lines(axes[1, c], run, "e2", "e2 (rad)", style=style, prefix=prefix)
-            _lines(axes[2, c], run, "e1", "|e1| (log)", style=style, log=True, prefix=prefix)
-        axes[0, c].set_title(heading[c])
-    axes[0, 0].legend(fontsize=6, ncol=2)
-    _save(figure, out_dir, "A3_errors.png", written)
-
-    figure, axes = _figure(2, 2, "A3: |s| / Φ, ITVSMC (solid) vs SMC (dashed); 1 = layer edge")
-    for c, (itvsmc, smc) in enumerate(columns):
-        for run, style in ((a3[itvsmc], "-"), (a3[smc], "--")):
-            for channel in (1, 2):
-                _lines(axes[channel - 1, c], run, f"s{channel}", f"|s{channel}| / Φ{channel}",
-                       style=style, log=True, prefix=f"{run['controller']} ",
-                       scale=run["parameters"][f"Phi{channel}"])  # fmt: skip
-                axes[channel - 1, c].axhline(1.0, color="0.3", ls="-", lw=0.8)
-        axes[0, c].set_title(heading[c])
-    axes[0, 0].legend(fontsize=6, ncol=2)
-    _save(figure, out_dir, "A3_sliding.png", written)
-
-    figure, axes = _figure(2, 4, "A3: inputs before (solid) and after (dotted) the clip")
-    for c, variant in enumerate(A3_VARIANTS):
-        _inputs(axes[:, c], a3[variant])
-        axes[0, c].set_title(variant)
-    _save(figure, out_dir, "A3_inputs.png", written)
-
-
 def plot_paper_a(results: dict[str, Any], out_dir: str | FilePath) -> list[str]:
     """PNG figures (matplotlib, no pyplot state) of a :func:`run_paper_a` result.
 
     Writes ``A1_*`` and ``A2_*`` (trajectories, errors, sliding, inputs) and ``A3_*``
     (trajectories, errors, sliding, inputs of the four variants) into ``out_dir`` (created if
     missing); returns the paths written. Experiments missing from ``results`` are skipped.
+    The figures are drawn by :mod:`baselines.reproduction.figures_a`.
     """
-    out = FilePath(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written: list[str] = []
-    for name in ("A1", "A2"):
-        if name in results:
-            _plot_run(results[name], name, out, written)
-    if "A3" in results:
-        _plot_a3(results["A3"], out, written)
-    return written
+    from baselines.reproduction import figures_a
+
+    return figures_a.plot_paper_a(results, out_dir)
 
 
 __all__ = [
