@@ -14,7 +14,14 @@ from formation_env.outcome import TERMINATION_NAMES
 from formation_env.params import InnerLoopParams, RobotParams, SimParams, TractionParams
 from formation_env.presets import available as available_scenarios
 from formation_env.presets import get as get_scenario
-from formation_env.scenario import FollowerStart, Friction, FrictionPatch, Randomization, Scenario
+from formation_env.scenario import (
+    FollowerStart,
+    Friction,
+    FrictionPatch,
+    IcePatches,
+    Randomization,
+    Scenario,
+)
 from formation_env.sim import BatchSim
 
 __version__ = "0.2.0"
@@ -64,6 +71,7 @@ __all__ = [
     "Friction",
     "FrictionPatch",
     "InnerLoopParams",
+    "IcePatches",
     "Randomization",
     "RobotParams",
     "Scenario",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from formation_env.params import SimParams
-from formation_env.scenario import FollowerStart, Friction, Randomization, Scenario
+from formation_env.scenario import FollowerStart, Friction, IcePatches, Randomization, Scenario
 
 # Paper B: plant and controllers at 1 kHz, physics RK4 at 1 ms, T = 25 s, no broken-formation stop.
 _PAPER_B = dict(
@@ -55,6 +55,21 @@ HELD_OUT_PATHS = path_family(range(1000, 1016), (0.55, -0.55, 0.85, -0.85, 1.15,
 """Held out (disjoint): spline seeds 1000–1015 and L corners of ±0.55, ±0.85, ±1.15 rad at
 x = 12 m."""
 
+OUT_OF_FAMILY_PATHS = (
+    {"name": "figure_eight", "size": 8.0},
+    {"name": "figure_eight", "size": 12.0},
+    {"name": "sinusoid", "amplitude": 2.0, "wavenumber": 0.3, "slope": 0.0, "offset": 0.0,
+     "x0": 0.0},
+    {"name": "sinusoid", "amplitude": 3.0, "wavenumber": 0.2, "slope": 0.0, "offset": 0.0,
+     "x0": 0.0},
+    *({"name": "random_spline", "seed": seed, "max_turn": 0.9, "spacing": 4.0}
+      for seed in range(2000, 2008)),
+    {"name": "l_shape", "corner": 8.0, "turn_angle": 1.5},
+    {"name": "l_shape", "corner": 8.0, "turn_angle": -1.5},
+)  # fmt: skip
+"""Out of the training family: path kinds it never draws (figure eights, sinusoids), splines
+with sharper turns (max_turn 0.9 against 0.6) and L corners of ±1.5 rad (training: ≤ 1.3)."""
+
 _TRAINING_RANDOMIZATION = dict(
     mu_range=(0.25, 0.8),
     leader_speed_range=(1.0, 2.5),
@@ -62,6 +77,15 @@ _TRAINING_RANDOMIZATION = dict(
     position_noise=0.5,
     heading_noise=0.1,
 )
+_OUT_OF_FAMILY = dict(
+    mu_range=(0.12, 1.0),  # training: 0.25-0.8
+    leader_speed_range=(0.6, 2.8),  # training: 1.0-2.5
+    mass_scale=0.25,  # training: 0.1
+    position_noise=0.8,
+    heading_noise=0.2,
+    ice_patches=IcePatches(count=(0, 3), radius=(1.5, 4.0), mu=(0.05, 0.15),
+                           region=(5.0, 40.0, -20.0, 20.0)),  # never in training
+)  # fmt: skip
 _FAMILY = dict(
     plant="slip",
     sim=SimParams(physics_dt=1e-3, control_dt=0.02),
@@ -106,6 +130,14 @@ def _presets() -> dict[str, Scenario]:
             randomization=Randomization(paths=HELD_OUT_PATHS, **_TRAINING_RANDOMIZATION),
             **_FAMILY,
         ),
+        "out_of_family": Scenario(
+            name="out_of_family",
+            desired_distance=(3.5, 6.5),
+            desired_bearing=(2.6, -2.0),
+            follower_start=(FollowerStart(x=-3.0, y=2.0), FollowerStart(x=-3.0, y=-6.0)),
+            randomization=Randomization(paths=OUT_OF_FAMILY_PATHS, **_OUT_OF_FAMILY),
+            **_FAMILY,
+        ),
     }
 
 
@@ -117,6 +149,8 @@ DESCRIPTIONS = {
     "paper_a_case2": "paper A case 2 (A2): 3 kinematic followers, one start, distinct slots",
     "random": "training family: slip plant; mu 0.25-0.8, leader path, speed, masses, starts drawn",
     "held_out": "test family: as random, on a disjoint set of leader paths (evaluate on this)",
+    "out_of_family": "generalisation test: path kinds, mu, speeds, masses, formation and ice "
+    "patches outside the training family",
 }
 
 

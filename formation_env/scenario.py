@@ -92,6 +92,32 @@ class Friction:
 
 
 @dataclass(frozen=True)
+class IcePatches:
+    """Discs of low μ drawn per formation at every reset, on top of the scenario's μ-map: how
+    many (an inclusive integer range), their radius and μ (uniform ranges) and the rectangle
+    (x_min, x_max, y_min, y_max, m) their centres are drawn in."""
+
+    count: tuple[int, int] = (0, 3)
+    radius: tuple[float, float] = (1.0, 4.0)
+    mu: tuple[float, float] = (0.05, 0.15)
+    region: tuple[float, float, float, float] = (0.0, 40.0, -20.0, 20.0)
+
+    def __post_init__(self) -> None:
+        coerce_fields(self, "IcePatches")
+        low, high = self.count
+        if not 0 <= low <= high <= 32:
+            _fail("IcePatches", "count", self.count, "(low, high) with 0 <= low <= high <= 32")
+        for name, bounds in (("radius", (0.0, 1e3)), ("mu", (0.0, 1e3))):
+            a, b = getattr(self, name)
+            if not bounds[0] < a <= b <= bounds[1]:
+                _fail("IcePatches", name, (a, b), f"(low, high) with {bounds[0]} < low <= high")
+        x0, x1, y0, y1 = self.region
+        if not (x0 <= x1 and y0 <= y1 and max(map(abs, self.region)) < 1e5):
+            allowed = "(x_min <= x_max, y_min <= y_max), each |.| < 1e5 m"
+            _fail("IcePatches", "region", self.region, allowed)
+
+
+@dataclass(frozen=True)
 class Randomization:
     """Ranges sampled independently per formation at every reset (domain randomisation).
     ``None`` leaves the nominal value."""
@@ -112,6 +138,8 @@ class Randomization:
     ``leader_start`` heading along it (``random_spline`` and ``l_shape`` start at the
     origin heading +x); one that does not is accepted, and the leader first drives onto it.
     None: the scenario's ``path``."""
+    ice_patches: IcePatches | None = None
+    """Low-μ discs drawn per formation at every reset (None: the μ-map is the scenario's)."""
 
     def __post_init__(self) -> None:
         coerce_fields(self, "Randomization")

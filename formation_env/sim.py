@@ -8,7 +8,7 @@ formations through all physics substeps of the control step.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -46,6 +46,30 @@ def _read_only(array: np.ndarray) -> np.ndarray:
     view = array.view()
     view.setflags(write=False)
     return view
+
+
+def draw_ice(rng: np.random.Generator, spec: Any, n: int) -> np.ndarray:
+    """(n, spec.count[1], 4) ice discs (x, y, radius, μ); unused slots have radius 0."""
+    slots = spec.count[1]
+    count = rng.integers(spec.count[0], spec.count[1] + 1, size=n)
+    x0, x1, y0, y1 = spec.region
+    discs = np.stack([rng.uniform(x0, x1, (n, slots)), rng.uniform(y0, y1, (n, slots)),
+                      rng.uniform(*spec.radius, (n, slots)), rng.uniform(*spec.mu, (n, slots))],
+                     axis=-1)  # fmt: skip
+    discs[np.arange(slots)[None, :] >= count[:, None], 2] = 0.0
+    return discs
+
+
+def on_ice(points: np.ndarray, discs: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """μ (n, R) with every robot point (n, R, 2) inside a disc (n, P, 4) set to its μ (the last
+    disc that contains it wins)."""
+    mu = mu.copy()
+    for p in range(discs.shape[1]):
+        disc = discs[:, None, p]  # (n, 1, 4)
+        inside = (points[..., 0] - disc[..., 0]) ** 2 + (points[..., 1] - disc[..., 1]) ** 2
+        inside = inside < disc[..., 2] ** 2
+        mu = np.where(inside, disc[..., 3], mu)
+    return mu
 
 
 class BatchSim:
@@ -103,7 +127,13 @@ class BatchSim:
         self.path_index = np.zeros(self.batch_size, dtype=np.int64)
         """(B,) which entry of the scenario's path family each formation's leader follows."""
         self.mu = np.full(shape, scenario.friction.mu)
-        self._mu_varies = bool(scenario.friction.patches)
+        rand = scenario.randomization
+        self._ice_spec = rand.ice_patches if rand is not None else None
+        ice_slots = self._ice_spec.count[1] if self._ice_spec is not None else 0
+        self.ice_patches = np.zeros((self.batch_size, ice_slots, 4))
+        """(B, P, 4) this episode's ice discs per formation: centre x, y (m), radius (m; 0: no
+        disc in that slot), μ — drawn at reset from ``randomization.ice_patches``."""
+        self._mu_varies = bool(scenario.friction.patches) or ice_slots > 0
         self._step_function = (
             kernel.control_step_parallel
             if self.batch_size >= kernel.PARALLEL_MIN_BATCH
@@ -268,6 +298,8 @@ class BatchSim:
             scale = self.rng.uniform(1 - rand.mass_scale, 1 + rand.mass_scale, (n, self.num_robots))
             for field in (MASS, INERTIA, WHEEL_INERTIA):
                 self.params[index, :, field] = nominal[field] * scale
+        if rand.ice_patches is not None:
+            self.ice_patches[index] = draw_ice(self.rng, rand.ice_patches, n)
 
     def _initial_states(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n_reset, R, n) initial states and (n_reset, R) speeds: the leader at its start pose,
@@ -311,7 +343,10 @@ class BatchSim:
                 return
             index = np.arange(self.batch_size)
         points = self._full_state[index, :, :2]
-        self.mu[index] = self.scenario.friction.at(points, self.base_mu[index, None])
+        mu = self.scenario.friction.at(points, self.base_mu[index, None])
+        if self.ice_patches.shape[1]:
+            mu = on_ice(points, self.ice_patches[index], mu)
+        self.mu[index] = mu
 
     def step(self, actions: np.ndarray) -> None:
         """Advance every formation by one control step.
