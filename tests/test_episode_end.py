@@ -78,3 +78,15 @@ def test_gymnasium_step_after_termination_returns_the_end_again_with_zero_reward
     assert env.unwrapped.episodes.sim.steps[0] == steps
     env.reset(seed=1)
     assert env.unwrapped.episodes.sim.steps[0] == 0
+
+
+def test_aec_step_after_the_end_is_pettingzoos_warning_and_changes_nothing():
+    env = aec_env("paper_b_mu07", max_cycles=1)
+    env.reset(seed=0)
+    for _ in range(2):
+        env.step(np.zeros(2))  # the control step: both agents truncated
+    while env.agents:  # PettingZoo's dead steps take None
+        env.step(None)
+    steps = env.unwrapped.episodes.sim.steps[0]
+    env.step(np.zeros(2))  # after the end: PettingZoo's order enforcing warns, nothing runs
+    assert env.unwrapped.episodes.sim.steps[0] == steps == 1
