@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines import models, relative
+from baselines import lpsi_compiled, models, relative
 from baselines.base import Policy, masked_index
-from formation_env.geometry import lpsi_drift, lpsi_input_matrix_inverse, wrap_angle
+from formation_env.geometry import wrap_angle
 from formation_env.observe import FormationView
 
 
@@ -61,16 +61,12 @@ class LPsiKinematic(Policy):
         self.gains = np.array([distance_gain, bearing_gain])
 
     def act(self, view: FormationView) -> np.ndarray:
-        nu = -self.gains * _errors(view)
-        drift = lpsi_drift(
-            view.distance,
-            view.bearing,
-            _parents(view, view.forward_speed),
-            _parents(view, view.turn_rate),
-            view.offset,
-        )
-        inverse = lpsi_input_matrix_inverse(view.distance, view.relative_heading, view.offset)
-        return np.einsum("...ij,...j->...i", inverse, nu - drift)
+        """G⁻¹(ν − F), compiled (baselines/lpsi_compiled.py; the numpy form of the law is the
+        reference in tests/test_lpsi_compiled.py)."""
+        return lpsi_compiled.kinematic_commands(
+            view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
+            float(view.offset), float(self.gains[0]), float(self.gains[1]),
+        )  # fmt: skip
 
 
 class _LPsiDynamic(Policy):
@@ -115,23 +111,18 @@ class LPsiIO(_LPsiDynamic):
         super().__init__(min_distance)
         _check_positive("lpsi_io", stiffness=stiffness, damping=damping)
         self.stiffness, self.damping = stiffness, damping
+        self._model: tuple | None = None  # (robot, its parameters as the law's array)
 
     def act(self, view: FormationView) -> np.ndarray:
-        rho_dot, rel = self._relative(view)
-        model = models.rigid_acceleration(
-            _followers(view, view.heading),
-            _followers(view, view.forward_speed),
-            _followers(view, view.turn_rate),
-            view.robot,
-        )
-        nu = -self.damping * self._output_rate(view, rel) - self.stiffness * _errors(view)
-        leader_acc = _parents(view, view.look_ahead_acceleration)
-        free = relative.second_remainder(rel, rho_dot)
-        free[..., 1] -= _parents(view, view.turn_acceleration)
-        free += np.einsum("...ij,...j->...i", rel.jacobian, model.drift - leader_acc)
-        decoupling = rel.jacobian @ model.gain
-        torque = np.linalg.solve(decoupling, (nu - free)[..., None])[..., 0]
-        return self._clip(view, torque)
+        """The torques of z̈ = −k_v ż − k_p e on the no-slip model, compiled
+        (baselines/lpsi_compiled.py; the numpy form is the reference in
+        tests/test_lpsi_compiled.py)."""
+        if self._model is None or self._model[0] is not view.robot:
+            self._model = view.robot, lpsi_compiled.model_row(view.robot)
+        return lpsi_compiled.io_torques(
+            view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
+            self._model[1], float(self.stiffness), float(self.damping), float(self.min_distance),
+        )  # fmt: skip
 
 
 class LPsiSlip(_LPsiDynamic):

@@ -6,6 +6,8 @@ Usage: python benchmarks/env.py [--repeats 5] [--json]
   (plain env) and the split of the step time (timers around the parts of a second env):
   physics, scripted leader, observation, reward + termination, rest (PettingZoo dicts, infos,
   validation);
+- gymnasium.make("formation_env/Follower-v0"), slip plant, one learner and a scripted
+  `lpsi_io` teammate: steps/s;
 - PettingZoo's own performance_benchmark on the AEC env;
 - make_vec_env, slip plant, 4096 formations x 2 followers: follower-steps/s;
 - one rgb_array frame at 600x600.
@@ -100,6 +102,25 @@ def time_vec(venv, steps: int) -> float:
     return (time.perf_counter() - start) / steps
 
 
+def _single(steps: int) -> float:
+    import gymnasium
+
+    import formation_env  # noqa: F401 (registers Follower-v0)
+
+    env = gymnasium.make("formation_env/Follower-v0", scenario="paper_b_mu07",
+                         formation_broken_distance=None, **FAST)  # fmt: skip
+    env.reset(seed=0)
+    action = np.array([0.1, 0.1])
+    for _ in range(50):
+        env.step(action)
+    start = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
 def _vec(steps: int, formations: int = 4096) -> float:
     from formation_env import make_vec_env
 
@@ -143,6 +164,8 @@ def main() -> None:
         "  split of a step (us, share; timers around the parts): "
         + ", ".join(f"{p} {micro[p]:.1f} ({micro[p] / total:.0%})" for p in PARTS)
     )
+    single = statistics.median(_single(2000) for _ in range(args.repeats))
+    print(f"Follower-v0 slip, 1 learner + scripted lpsi_io teammate: {single:,.0f} steps/s")
     from pettingzoo.test import performance_benchmark
 
     from formation_env import env
@@ -157,6 +180,7 @@ def main() -> None:
         print(json.dumps({
             "parallel_env_steps_per_s": round(rate, 1),
             "parallel_env_split_us": {p: round(micro[p], 2) for p in PARTS},
+            "follower_v0_steps_per_s": round(single, 1),
             "vec_env_4096_follower_steps_per_s": round(vec, 1),
             "rgb_array_frame_ms": round(frame, 3),
         }))  # fmt: skip

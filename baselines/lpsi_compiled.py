@@ -1,0 +1,121 @@
+"""The l-ψ laws ``lpsi_kinematic`` and ``lpsi_io`` compiled: per formation and follower in
+scalar code on the view's measurement buffers (``motion`` (B, R, channels), ``errors`` (B, F,
+3)), with the formulas of :mod:`baselines.lpsi`, :mod:`baselines.relative`,
+:mod:`baselines.models` and :mod:`formation_env.geometry` written out (docs/controllers.md).
+The numpy form of each law is kept as the reference in tests/test_lpsi_compiled.py (agreement
+to 1e-12); numpy's per-call overhead on (B, F, 2) arrays made these laws cost 60–150 µs a step
+at batch 1, more than the physics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from formation_env.geometry_compiled import wrap
+from formation_env.measure import (
+    BEARING,
+    DISTANCE,
+    FORWARD_SPEED,
+    HEADING,
+    LOOK_AHEAD,
+    LOOK_AHEAD_ACCELERATION,
+    LOOK_AHEAD_VELOCITY,
+    RELATIVE_HEADING,
+    TURN_ACCELERATION,
+    TURN_RATE,
+)
+
+
+@njit(cache=True)
+def kinematic_commands(motion, errors, parents, desired_distance, desired_bearing, offset,
+                       distance_gain, bearing_gain):  # fmt: skip
+    """(B, F, 2) unicycle commands (v, ω) = G⁻¹(ν − F), ν = −a ⊙ e: G⁻¹ = [[cos γ, −l sin γ],
+    [sin γ / L, l cos γ / L]], F = (−v_K cos ψ − L ω_K sin ψ, (v_K sin ψ − L ω_K cos ψ)/l −
+    ω_K) from the direct leader K's broadcast (v_K, ω_K)."""
+    batch, followers = errors.shape[0], errors.shape[1]
+    out = np.empty((batch, followers, 2))
+    for b in range(batch):
+        for f in range(followers):
+            k = parents[f + 1]
+            l, psi = errors[b, f, DISTANCE], errors[b, f, BEARING]
+            gamma = errors[b, f, RELATIVE_HEADING]
+            v_k, w_k = motion[b, k, FORWARD_SPEED], motion[b, k, TURN_RATE]
+            cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+            drift_l = -v_k * cos_psi - offset * w_k * sin_psi
+            drift_psi = (v_k * sin_psi - offset * w_k * cos_psi) / l - w_k
+            nu_l = -distance_gain * (l - desired_distance[f]) - drift_l
+            nu_psi = -bearing_gain * wrap(psi - desired_bearing[f]) - drift_psi
+            cos_g, sin_g = math.cos(gamma), math.sin(gamma)
+            out[b, f, 0] = cos_g * nu_l - l * sin_g * nu_psi
+            out[b, f, 1] = sin_g / offset * nu_l + l * cos_g / offset * nu_psi
+    return out
+
+
+@njit(cache=True)
+def io_torques(motion, errors, parents, desired_distance, desired_bearing, model, stiffness,
+               damping, min_distance):  # fmt: skip
+    """(B, F, 2) wheel torques of the slip-unaware second-order law z̈ = −k_v ż − k_p e on the
+    no-slip model, ``model`` = (M, I, Iw, r, b, d, L, τ_max). With ρ = P_F − P_K (look-ahead
+    points), l = max(|ρ|, l_min), J = [ρᵀ/l; ρ⊥ᵀ/l²]:
+    z̈ = J (P̈_F(τ) − P̈_K) + ((|ρ̇|² − l̇²)/l, −2 l̇ β̇ / l − φ̈_K), P̈_F(τ) = Γ (A τ + a) + c with
+    Γ = [u, L' n], (v̇0, φ̈) = A τ + a and c = v0 φ̇ n − L' φ̇² u (L' = L + d); τ solves the 2×2
+    system, NaN → 0, clipped to ±τ_max."""
+    mass, inertia, wheel_inertia, radius, half_axle, com, look_ahead, torque_max = model
+    arm = look_ahead + com
+    body_mass = mass + 2.0 * wheel_inertia / radius**2
+    body_inertia = inertia + mass * com**2 + 2.0 * wheel_inertia * half_axle**2 / radius**2
+    gv, gw = 1.0 / (radius * body_mass), half_axle / (radius * body_inertia)  # A's rows
+    batch, followers = errors.shape[0], errors.shape[1]
+    out = np.empty((batch, followers, 2))
+    for b in range(batch):
+        for f in range(followers):
+            me, k = f + 1, parents[f + 1]
+            rx = motion[b, me, LOOK_AHEAD] - motion[b, k, LOOK_AHEAD]
+            ry = motion[b, me, LOOK_AHEAD + 1] - motion[b, k, LOOK_AHEAD + 1]
+            vx = motion[b, me, LOOK_AHEAD_VELOCITY] - motion[b, k, LOOK_AHEAD_VELOCITY]
+            vy = motion[b, me, LOOK_AHEAD_VELOCITY + 1] - motion[b, k, LOOK_AHEAD_VELOCITY + 1]
+            l = max(math.sqrt(rx * rx + ry * ry), min_distance)
+            l_dot = (rx * vx + ry * vy) / l
+            beta_dot = (rx * vy - ry * vx) / l**2
+            j00, j01, j10, j11 = rx / l, ry / l, -ry / l**2, rx / l**2
+            # the no-slip model of the follower: P̈_F = gain τ + drift
+            phi, v0 = motion[b, me, HEADING], motion[b, me, FORWARD_SPEED]
+            w = motion[b, me, TURN_RATE]
+            ux, uy = math.cos(phi), math.sin(phi)
+            nx, ny = -uy, ux
+            g00, g01, g10, g11 = ux, arm * nx, uy, arm * ny  # Γ = [u, L' n]
+            a_v, a_w = mass * com * w * w / body_mass, -mass * com * v0 * w / body_inertia
+            k00, k01 = g00 * gv + g01 * gw, g00 * gv - g01 * gw  # Γ A
+            k10, k11 = g10 * gv + g11 * gw, g10 * gv - g11 * gw
+            drift_x = g00 * a_v + g01 * a_w + v0 * w * nx - arm * w * w * ux
+            drift_y = g10 * a_v + g11 * a_w + v0 * w * ny - arm * w * w * uy
+            # the wanted output acceleration and what does not depend on τ
+            z_l, z_b = l_dot, beta_dot - motion[b, k, TURN_RATE]
+            e_l = errors[b, f, DISTANCE] - desired_distance[f]
+            e_b = wrap(errors[b, f, BEARING] - desired_bearing[f])
+            nu_l, nu_b = -damping * z_l - stiffness * e_l, -damping * z_b - stiffness * e_b
+            dx = drift_x - motion[b, k, LOOK_AHEAD_ACCELERATION]
+            dy = drift_y - motion[b, k, LOOK_AHEAD_ACCELERATION + 1]
+            free_l = (vx * vx + vy * vy - l_dot**2) / l + j00 * dx + j01 * dy
+            free_b = -2.0 * l_dot * beta_dot / l - motion[b, k, TURN_ACCELERATION]
+            free_b += j10 * dx + j11 * dy
+            d00, d01 = j00 * k00 + j01 * k10, j00 * k01 + j01 * k11  # J Γ A
+            d10, d11 = j10 * k00 + j11 * k10, j10 * k01 + j11 * k11
+            r_l, r_b = nu_l - free_l, nu_b - free_b
+            det = d00 * d11 - d01 * d10
+            for i, value in enumerate(((d11 * r_l - d01 * r_b) / det,
+                                       (d00 * r_b - d10 * r_l) / det)):  # fmt: skip
+                if math.isnan(value):
+                    value = 0.0
+                out[b, f, i] = min(max(value, -torque_max), torque_max)
+    return out
+
+
+def model_row(robot) -> np.ndarray:
+    """(M, I, Iw, r, b, d, L, τ_max) of a RobotParams, the ``model`` of :func:`io_torques`."""
+    values = (robot.mass, robot.inertia, robot.wheel_inertia, robot.wheel_radius)
+    return np.array(values + (robot.half_axle, robot.com_offset, robot.look_ahead,
+                              robot.torque_max))  # fmt: skip

@@ -1,0 +1,91 @@
+"""The compiled lpsi_kinematic and lpsi_io laws (baselines/lpsi_compiled.py) against the same
+laws written with numpy arrays (the reference implementation: the project's numpy geometry,
+relative-motion and model functions, 2x2 solves)."""
+
+import numpy as np
+import pytest
+
+import baselines
+from baselines import models, relative
+from formation_env import BatchSim, get_scenario
+from formation_env.geometry import lpsi_drift, lpsi_input_matrix_inverse, wrap_angle
+from formation_env.observe import formation_view
+
+
+def _errors(view):
+    return np.stack([view.distance - view.desired_distance,
+                     wrap_angle(view.bearing - view.desired_bearing)], axis=-1)  # fmt: skip
+
+
+def _parents(view, array):
+    return array[:, view.parents[1:]]
+
+
+def _numpy_kinematic(view, gains):
+    nu = -np.asarray(gains) * _errors(view)
+    drift = lpsi_drift(view.distance, view.bearing, _parents(view, view.forward_speed),
+                       _parents(view, view.turn_rate), view.offset)  # fmt: skip
+    inverse = lpsi_input_matrix_inverse(view.distance, view.relative_heading, view.offset)
+    return np.einsum("...ij,...j->...i", inverse, nu - drift)
+
+
+def _numpy_io(view, stiffness, damping, min_distance):
+    rho = view.look_ahead[:, 1:] - _parents(view, view.look_ahead)
+    rho_dot = view.look_ahead_velocity[:, 1:] - _parents(view, view.look_ahead_velocity)
+    rel = relative.relative(rho, rho_dot, min_distance)
+    model = models.rigid_acceleration(view.heading[:, 1:], view.forward_speed[:, 1:],
+                                      view.turn_rate[:, 1:], view.robot)  # fmt: skip
+    rate = np.stack([rel.distance_rate, rel.bearing_rate - _parents(view, view.turn_rate)], -1)
+    nu = -damping * rate - stiffness * _errors(view)
+    free = relative.second_remainder(rel, rho_dot)
+    free[..., 1] -= _parents(view, view.turn_acceleration)
+    leader_acc = _parents(view, view.look_ahead_acceleration)
+    free += np.einsum("...ij,...j->...i", rel.jacobian, model.drift - leader_acc)
+    torque = np.linalg.solve(rel.jacobian @ model.gain, (nu - free)[..., None])[..., 0]
+    bound = view.robot.torque_max
+    return np.clip(np.nan_to_num(torque, nan=0.0), -bound, bound)
+
+
+def _views(name, plant_changes, steps=120, seed=2):
+    """Views along a perturbed run: off-slot starts, random leader torques, a tree formation."""
+    scenario = get_scenario(name).replace(**plant_changes)
+    sim = BatchSim(scenario, batch_size=12, seed=seed)
+    rng = np.random.default_rng(seed)
+    sim.state[..., :2] += rng.normal(0, 1.0, (12, sim.num_robots, 2))
+    sim.state[..., 2] += rng.normal(0, 0.8, (12, sim.num_robots))
+    law = baselines.make("lpsi_io" if scenario.plant != "kinematic" else "lpsi_kinematic")
+    for _ in range(steps):
+        view = formation_view(sim)
+        yield view
+        actions = np.zeros((12, sim.num_robots, 2))
+        actions[:, 0] = rng.normal(0, 3.0 if scenario.plant != "kinematic" else 0.5, (12, 2))
+        actions[:, 1:] = law.act(view)
+        sim.step(actions)
+
+
+TREE = {
+    "parents": (0, 0, 1),
+    "desired_distance": (4.0, 4.0, 3.0),
+    "desired_bearing": (2.4, -2.4, 3.0),
+    "follower_start": ({"x": -3.0, "y": 3.0}, {"x": -3.0, "y": -3.0}, {"x": -6.0, "y": 4.0}),
+}
+
+
+@pytest.mark.parametrize("name", ["paper_b_mu07", "paper_b_no_slip", "paper_b_mu03"])
+def test_lpsi_io_equals_the_numpy_law(name):
+    law = baselines.make("lpsi_io", stiffness=0.7, damping=1.5)
+    saturated = []
+    for view in _views(name, TREE):
+        torque = law.act(view)
+        np.testing.assert_allclose(torque, _numpy_io(view, 0.7, 1.5, 0.2), rtol=1e-12,
+                                   atol=1e-12)  # fmt: skip
+        saturated.append(np.abs(torque) >= view.robot.torque_max)
+    assert 0.001 < np.mean(saturated) < 0.9  # both regimes were exercised
+
+
+@pytest.mark.parametrize("name, changes", [("paper_a_case2", {}), ("paper_b_mu07", TREE)])
+def test_lpsi_kinematic_equals_the_numpy_law(name, changes):
+    law = baselines.make("lpsi_kinematic", distance_gain=1.3, bearing_gain=0.8)
+    for view in _views(name, {**changes}, steps=60):
+        np.testing.assert_allclose(law.act(view), _numpy_kinematic(view, (1.3, 0.8)),
+                                   rtol=1e-12, atol=1e-12)  # fmt: skip
