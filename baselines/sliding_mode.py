@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from baselines.base import Policy, masked_index
+from baselines.sliding_mode_compiled import sliding_mode_step
 from formation_env.observe import FormationView
 
 _TWO_PI = 2.0 * math.pi
@@ -450,28 +451,21 @@ class _SlidingMode(Policy):
         return leader_drift(v_lead, w_lead, view.bearing, view.distance, view.offset)
 
     def act(self, view: FormationView) -> np.ndarray:
-        """(B, F, 2) commands (v m/s, ω rad/s), clipped to the bounds."""
+        """(B, F, 2) commands (v m/s, ω rad/s), clipped to the bounds: one compiled call
+        (baselines/sliding_mode_compiled.py; the numpy form of the law is the reference in
+        tests/test_sliding_mode_compiled.py)."""
         if self._integral is None or self._integral.shape != (*view.distance.shape, 2):
             self.reset(view)
         p = self._params
-        error = self.errors(view)
         elapsed = view.time - self._start
-        tau = elapsed[:, None, None]
-        shifting = tau < p["t_f"]
-        surface = error + p["C"] * self._integral + np.where(shifting, p["A"] * tau + p["B"], 0.0)
-        w = (
-            -self.drift(view)
-            - p["C"] * error
-            - np.where(shifting, p["A"], 0.0)
-            - p["K"] * np.clip(surface / p["Phi"], -1.0, 1.0)
-        )
-        l, gamma = view.distance, view.relative_heading
-        cos_g, sin_g = np.cos(gamma), np.sin(gamma)
-        command = np.empty_like(w)
-        command[..., 0] = cos_g * w[..., 0] - l * sin_g * w[..., 1]
-        command[..., 1] = (sin_g * w[..., 0] + l * cos_g * w[..., 1]) / view.offset
-        self._integral += error * view.control_dt  # left rectangle of the held step
-        clipped = np.clip(command, -self._bounds, self._bounds)
+        shape = self._integral.shape
+        error, surface, command, clipped = (np.empty(shape) for _ in range(4))
+        sliding_mode_step(
+            view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
+            float(view.offset), elapsed, float(view.control_dt), p["A"], p["B"], p["C"],
+            p["t_f"], p["K"], p["Phi"], self._integral, self._bounds, error, surface, command,
+            clipped,
+        )  # fmt: skip
         self.last_internals = {
             "time": elapsed,
             "error": error,
