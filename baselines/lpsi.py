@@ -11,16 +11,17 @@ e = (l − l_d, wrap(ψ − ψ_d)); the desired outputs are constant.
 
 The direct leader broadcasts its look-ahead point's position, velocity and acceleration, its
 heading, turn rate and turn acceleration (all in the view); the third-order law also needs the
-leader's jerk, which each follower differentiates from consecutive broadcasts.
+leader's jerk, which each follower differentiates from consecutive broadcasts. All three laws
+run compiled (baselines/lpsi_compiled.py); their numpy forms are the references of
+tests/test_lpsi_compiled.py.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from baselines import lpsi_compiled, models, relative
+from baselines import lpsi_compiled
 from baselines.base import Policy, masked_index
-from formation_env.geometry import wrap_angle
 from formation_env.observe import FormationView
 
 
@@ -28,25 +29,6 @@ def _check_positive(owner: str, **values: float) -> None:
     for name, value in values.items():
         if not (np.isfinite(value) and value > 0):
             raise ValueError(f"{owner}.{name} = {value!r} is outside the allowed range (0, inf)")
-
-
-def _errors(view: FormationView) -> np.ndarray:
-    """(B, F, 2) e = (l − l_d, wrap(ψ − ψ_d))."""
-    return np.stack(
-        [
-            view.distance - view.desired_distance,
-            wrap_angle(view.bearing - view.desired_bearing),
-        ],
-        axis=-1,
-    )
-
-
-def _followers(view: FormationView, array: np.ndarray) -> np.ndarray:
-    return array[:, 1:]
-
-
-def _parents(view: FormationView, array: np.ndarray) -> np.ndarray:
-    return array[:, view.parents[1:]]
 
 
 class LPsiKinematic(Policy):
@@ -78,24 +60,6 @@ class _LPsiDynamic(Policy):
     def __init__(self, min_distance: float = 0.2) -> None:
         _check_positive(self.name, min_distance=min_distance)
         self.min_distance = min_distance
-
-    def _relative(self, view: FormationView):
-        rho = _followers(view, view.look_ahead) - _parents(view, view.look_ahead)
-        rho_dot = _followers(view, view.look_ahead_velocity) - _parents(
-            view, view.look_ahead_velocity
-        )
-        return rho_dot, relative.relative(rho, rho_dot, self.min_distance)
-
-    @staticmethod
-    def _output_rate(view: FormationView, rel: relative.Relative) -> np.ndarray:
-        """ż = (l̇, β̇ − ω_K)."""
-        return np.stack(
-            [rel.distance_rate, rel.bearing_rate - _parents(view, view.turn_rate)], axis=-1
-        )
-
-    def _clip(self, view: FormationView, torque: np.ndarray) -> np.ndarray:
-        bound = view.robot.torque_max
-        return np.clip(np.nan_to_num(torque, nan=0.0), -bound, bound)
 
 
 class LPsiIO(_LPsiDynamic):
@@ -146,6 +110,7 @@ class LPsiSlip(_LPsiDynamic):
         self.gains = (kp, kv, ki)
         self.traction_damping = traction_damping
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._rows: tuple | None = None  # (robot, traction, their parameter arrays)
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         super().reset(view, mask)
@@ -157,42 +122,22 @@ class LPsiSlip(_LPsiDynamic):
         self._previous[0][index] = current[0][index]
         self._previous[1][index] = current[1][index]
 
-    def _leader_jerk(self, view: FormationView) -> tuple[np.ndarray, np.ndarray]:
-        """P⃛_K and ω̈_K by differencing consecutive broadcasts (zero on the first step)."""
-        if self._previous is None:
-            self.reset(view)
-        acc, turn_acc = view.look_ahead_acceleration, view.turn_acceleration
-        jerk = (acc - self._previous[0]) / view.control_dt
-        turn_jerk = (turn_acc - self._previous[1]) / view.control_dt
-        self._previous = (acc.copy(), turn_acc.copy())
-        return _parents(view, jerk), _parents(view, turn_jerk)
-
     def act(self, view: FormationView) -> np.ndarray:
-        kp, kv, ki = self.gains
-        rho_dot, rel = self._relative(view)
-        terms = models.slip_jerk(
-            _followers(view, view.heading),
-            _followers(view, view.velocity),
-            _followers(view, view.turn_rate),
-            _followers(view, view.wheel_speeds),
-            _followers(view, view.mu),
-            view.robot,
-            view.traction,
-        )
-        leader_jerk, leader_turn_jerk = self._leader_jerk(view)
-        rho_ddot = terms.acceleration - _parents(view, view.look_ahead_acceleration)
-        z_dot = self._output_rate(view, rel)
-        z_ddot = relative.second(rel, rho_dot, rho_ddot)
-        z_ddot[..., 1] -= _parents(view, view.turn_acceleration)
-        nu = -ki * z_ddot - kv * z_dot - kp * _errors(view)
-        free = relative.third_remainder(rel, rho_dot, rho_ddot)
-        free[..., 1] -= leader_turn_jerk
-        free += np.einsum("...ij,...j->...i", rel.jacobian, terms.jerk.drift - leader_jerk)
-        torque = models.damped_torques(
-            rel.jacobian @ terms.wheel_geometry,
-            terms.torque_gain,
-            terms.torque_gain_at_zero_slip,
-            nu - free,
-            self.traction_damping,
-        )
-        return self._clip(view, torque)
+        """The torques of z⃛ = −k_i z̈ − k_v ż − k_p e on the slip model, compiled
+        (baselines/lpsi_compiled.py: the leader's jerk from consecutive broadcasts, zero on the
+        first step; the numpy form is the reference in tests/test_lpsi_compiled.py)."""
+        if self._previous is None or self._previous[0].shape != view.look_ahead.shape:
+            self.reset(view)
+        if (
+            self._rows is None
+            or self._rows[0] is not view.robot
+            or self._rows[1] is not (view.traction)
+        ):
+            rows = lpsi_compiled.model_row(view.robot), lpsi_compiled.traction_row(view.traction)
+            self._rows = (view.robot, view.traction, *rows)
+        return lpsi_compiled.slip_torques(
+            view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
+            self._rows[2], self._rows[3], np.asarray(self.gains, dtype=float),
+            float(self.traction_damping), float(self.min_distance), float(view.control_dt),
+            self._previous[0], self._previous[1],
+        )  # fmt: skip

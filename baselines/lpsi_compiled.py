@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from baselines.slip_model_compiled import slip_terms
 from formation_env.geometry_compiled import wrap
 from formation_env.measure import (
     BEARING,
@@ -23,9 +24,12 @@ from formation_env.measure import (
     LOOK_AHEAD,
     LOOK_AHEAD_ACCELERATION,
     LOOK_AHEAD_VELOCITY,
+    MU,
     RELATIVE_HEADING,
     TURN_ACCELERATION,
     TURN_RATE,
+    VELOCITY,
+    WHEEL_SPEEDS,
 )
 
 
@@ -112,6 +116,83 @@ def io_torques(motion, errors, parents, desired_distance, desired_bearing, model
                     value = 0.0
                 out[b, f, i] = min(max(value, -torque_max), torque_max)
     return out
+
+
+@njit(cache=True)
+def slip_torques(motion, errors, parents, desired_distance, desired_bearing, model, traction,
+                 gains, traction_damping, min_distance, control_dt, previous_acc,
+                 previous_turn):  # fmt: skip
+    """(B, F, 2) wheel torques of the slip-sensitive third-order law z⃛ = −k_i z̈ − k_v ż − k_p e
+    on the slip model (``gains`` = (k_p, k_v, k_i)): P⃛_F = Q diag(g) τ + drift
+    (:func:`baselines.slip_model_compiled.slip_terms`), the direct leader's jerk differenced
+    from the previous broadcast (``previous_acc`` (B, R, 2), ``previous_turn`` (B, R), updated
+    in place to this step's), Ḟ from the 2×2 system J Q Ḟ = ν − free, τ_i = Ḟ_i g_i/(g_i² +
+    λ_i²) with λ = damping × g(0), NaN → 0, clipped to ±τ_max."""
+    kp, kv, ki = gains[0], gains[1], gains[2]
+    torque_max = model[7]
+    batch, followers = errors.shape[0], errors.shape[1]
+    out = np.empty((batch, followers, 2))
+    for b in range(batch):
+        for f in range(followers):
+            me, k = f + 1, parents[f + 1]
+            m = motion[b, me]
+            terms = slip_terms(
+                m[HEADING], m[VELOCITY], m[VELOCITY + 1], m[TURN_RATE], m[WHEEL_SPEEDS],
+                m[WHEEL_SPEEDS + 1], m[MU], model, traction,
+            )  # fmt: skip
+            acc_x, acc_y, drift_x, drift_y, q1x, q1y, q2x, q2y, g1, g2, z1, z2 = terms
+            rx = m[LOOK_AHEAD] - motion[b, k, LOOK_AHEAD]
+            ry = m[LOOK_AHEAD + 1] - motion[b, k, LOOK_AHEAD + 1]
+            vx = m[LOOK_AHEAD_VELOCITY] - motion[b, k, LOOK_AHEAD_VELOCITY]
+            vy = m[LOOK_AHEAD_VELOCITY + 1] - motion[b, k, LOOK_AHEAD_VELOCITY + 1]
+            l = max(math.sqrt(rx * rx + ry * ry), min_distance)
+            l_dot = (rx * vx + ry * vy) / l
+            beta_dot = (rx * vy - ry * vx) / l**2
+            j00, j01, j10, j11 = rx / l, ry / l, -ry / l**2, rx / l**2
+            ax = acc_x - motion[b, k, LOOK_AHEAD_ACCELERATION]  # ρ̈
+            ay = acc_y - motion[b, k, LOOK_AHEAD_ACCELERATION + 1]
+            lead = motion[b, k]
+            jerk_x = (lead[LOOK_AHEAD_ACCELERATION] - previous_acc[b, k, 0]) / control_dt
+            jerk_y = (lead[LOOK_AHEAD_ACCELERATION + 1] - previous_acc[b, k, 1]) / control_dt
+            turn_jerk = (motion[b, k, TURN_ACCELERATION] - previous_turn[b, k]) / control_dt
+            l_ddot = j00 * ax + j01 * ay + (vx * vx + vy * vy - l_dot**2) / l
+            beta_ddot = j10 * ax + j11 * ay + (-2 * l_dot * beta_dot / l)
+            z_dot_l, z_dot_b = l_dot, beta_dot - motion[b, k, TURN_RATE]
+            z_ddot_l, z_ddot_b = l_ddot, beta_ddot - motion[b, k, TURN_ACCELERATION]
+            e_l = errors[b, f, DISTANCE] - desired_distance[f]
+            e_b = wrap(errors[b, f, BEARING] - desired_bearing[f])
+            nu_l = -ki * z_ddot_l - kv * z_dot_l - kp * e_l
+            nu_b = -ki * z_ddot_b - kv * z_dot_b - kp * e_b
+            free_l = (3 * (vx * ax + vy * ay) - 3 * l_dot * l_ddot) / l
+            free_b = ((vx * ay - vy * ax) - 2 * (l_dot**2 + l * l_ddot) * beta_dot
+                      - 4 * l * l_dot * beta_ddot) / l**2  # fmt: skip
+            free_b -= turn_jerk
+            dx, dy = drift_x - jerk_x, drift_y - jerk_y
+            free_l += j00 * dx + j01 * dy
+            free_b += j10 * dx + j11 * dy
+            d00, d01 = j00 * q1x + j01 * q1y, j00 * q2x + j01 * q2y  # J Q
+            d10, d11 = j10 * q1x + j11 * q1y, j10 * q2x + j11 * q2y
+            r_l, r_b = nu_l - free_l, nu_b - free_b
+            det = d00 * d11 - d01 * d10
+            rates = ((d11 * r_l - d01 * r_b) / det, (d00 * r_b - d10 * r_l) / det)
+            gain, zero = (g1, g2), (z1, z2)
+            for i in range(2):
+                lam = traction_damping * zero[i]
+                value = rates[i] * gain[i] / (gain[i] ** 2 + lam**2)
+                if math.isnan(value):
+                    value = 0.0
+                out[b, f, i] = min(max(value, -torque_max), torque_max)
+        for r in range(motion.shape[1]):
+            previous_acc[b, r, 0] = motion[b, r, LOOK_AHEAD_ACCELERATION]
+            previous_acc[b, r, 1] = motion[b, r, LOOK_AHEAD_ACCELERATION + 1]
+            previous_turn[b, r] = motion[b, r, TURN_ACCELERATION]
+    return out
+
+
+def traction_row(traction) -> np.ndarray:
+    """(B, C, E, v_eps) of a TractionParams, the ``traction`` of :func:`slip_torques`."""
+    return np.array([traction.stiffness, traction.shape, traction.curvature,
+                     traction.velocity_epsilon])  # fmt: skip
 
 
 def model_row(robot) -> np.ndarray:

@@ -46,6 +46,34 @@ def _numpy_io(view, stiffness, damping, min_distance):
     return np.clip(np.nan_to_num(torque, nan=0.0), -bound, bound)
 
 
+def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_distance=0.2):
+    """The slip-sensitive law in numpy; ``previous`` (acc, turn_acc) of all robots, or None."""
+    kp, kv, ki = gains
+    if previous is None:
+        previous = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
+    rho = view.look_ahead[:, 1:] - _parents(view, view.look_ahead)
+    rho_dot = view.look_ahead_velocity[:, 1:] - _parents(view, view.look_ahead_velocity)
+    rel = relative.relative(rho, rho_dot, min_distance)
+    terms = models.slip_jerk(view.heading[:, 1:], view.velocity[:, 1:], view.turn_rate[:, 1:],
+                             view.wheel_speeds[:, 1:], view.mu[:, 1:], view.robot,
+                             view.traction)  # fmt: skip
+    jerk = (view.look_ahead_acceleration - previous[0]) / view.control_dt
+    turn_jerk = (view.turn_acceleration - previous[1]) / view.control_dt
+    rho_ddot = terms.acceleration - _parents(view, view.look_ahead_acceleration)
+    z_dot = np.stack([rel.distance_rate, rel.bearing_rate - _parents(view, view.turn_rate)], -1)
+    z_ddot = relative.second(rel, rho_dot, rho_ddot)
+    z_ddot[..., 1] -= _parents(view, view.turn_acceleration)
+    nu = -ki * z_ddot - kv * z_dot - kp * _errors(view)
+    free = relative.third_remainder(rel, rho_dot, rho_ddot)
+    free[..., 1] -= _parents(view, turn_jerk)
+    free += np.einsum("...ij,...j->...i", rel.jacobian, terms.jerk.drift - _parents(view, jerk))
+    torque = models.damped_torques(rel.jacobian @ terms.wheel_geometry, terms.torque_gain,
+                                   terms.torque_gain_at_zero_slip, nu - free, damping)  # fmt: skip
+    bound = view.robot.torque_max
+    current = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
+    return np.clip(np.nan_to_num(torque, nan=0.0), -bound, bound), current
+
+
 def _views(name, plant_changes, steps=120, seed=2):
     """Views along a perturbed run: off-slot starts, random leader torques, a tree formation."""
     scenario = get_scenario(name).replace(**plant_changes)
@@ -89,3 +117,15 @@ def test_lpsi_kinematic_equals_the_numpy_law(name, changes):
     for view in _views(name, {**changes}, steps=60):
         np.testing.assert_allclose(law.act(view), _numpy_kinematic(view, (1.3, 0.8)),
                                    rtol=1e-12, atol=1e-12)  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["paper_b_mu03", "paper_b_mu07"])
+def test_lpsi_slip_equals_the_numpy_law(name):
+    law = baselines.make("lpsi_slip")
+    previous, saturated = None, []
+    for view in _views(name, TREE, steps=150):
+        torque = law.act(view)
+        expected, previous = _numpy_slip(view, previous)
+        np.testing.assert_allclose(torque, expected, rtol=1e-12, atol=1e-12)
+        saturated.append(np.abs(torque) >= view.robot.torque_max)
+    assert 0.001 < np.mean(saturated) < 0.95  # both regimes were exercised
