@@ -71,7 +71,8 @@ def load(
     A plain SB3 zip (no ``.policy.json``) is loaded too: ``options`` states the env options it
     was trained with (``action_type``, ``slip_signals``, ``mu_estimate``; default torque, no
     optional blocks), ``normalization`` a ``vecnormalize.pkl`` or ``.npz`` of its observation
-    statistics (default: ``vecnormalize.pkl`` beside it, if any, as rl_zoo3 writes it)."""
+    statistics (default: :func:`agents.model_files.find_vecnormalize` — beside the zip or in
+    the folders rl_zoo3 writes it to; a warning says when none is found)."""
     path = Path(path)
     if path.suffix != ".zip":
         path = path.with_suffix(".zip")
@@ -87,9 +88,8 @@ def load(
             raise ModelFileError(info, f"says algo {metadata['algo']!r}; {path.name} holds {algo}")
     else:
         metadata = model_files.plain_metadata(algo, options)
-        beside = path.parent / "vecnormalize.pkl"
-        if normalization is None and beside.exists():
-            normalization = beside
+        if normalization is None:
+            normalization = model_files.find_vecnormalize(path)
     stats = Path(normalization) if normalization is not None else stats
     if not stats.exists() and (normalization is not None or metadata.get("normalize_observations")):
         raise ModelFileError(
@@ -97,8 +97,11 @@ def load(
             "their statistics it would act on wrongly scaled inputs",
         )  # fmt: skip
     statistics = model_files.read_normalization(stats) if stats.exists() else None
+    algorithm = algorithm_class(algo)
     try:
-        model = algorithm_class(algo).load(path, device="cpu")
+        model = algorithm.load(path, device="cpu")
+    except ImportError:
+        raise  # a missing or broken library, not the file
     except Exception as error:  # noqa: BLE001 (SB3 raises many kinds on a damaged zip)
         raise ModelFileError(
             path, f"could not be loaded as a {algo} model ({type(error).__name__}: {error})"

@@ -93,6 +93,34 @@ def plain_metadata(algo: str, options: dict[str, Any] | None) -> dict[str, Any]:
     }
 
 
+def find_vecnormalize(path: Path) -> Path | None:
+    """The ``vecnormalize.pkl`` of a plain SB3 zip: beside it (``VecNormalize.save`` next to
+    ``model.save``), or in a folder below its own (rl_zoo3 writes ``RUN/ENV.zip`` and
+    ``RUN/best_model.zip`` with ``RUN/ENV/vecnormalize.pkl``, ENV possibly nested such as
+    ``formation_env/Follower-v0``). None, with a warning, when there is none; a
+    ``ModelFileError`` when several could be meant."""
+    import warnings
+
+    folder = path.parent
+    found = [folder / "vecnormalize.pkl"] if (folder / "vecnormalize.pkl").is_file() else []
+    if not found:
+        found = sorted({*folder.glob("*/vecnormalize.pkl"), *folder.glob("*/*/vecnormalize.pkl")})
+    if len(found) > 1:
+        raise ModelFileError(
+            path, f"several vecnormalize.pkl could belong to it ({[str(f) for f in found]}); "
+            "pass normalization=",
+        )  # fmt: skip
+    if not found:
+        warnings.warn(
+            f"{path}: no vecnormalize.pkl found beside it or below its folder; loading it "
+            "without observation statistics (pass normalization= if it was trained with "
+            "VecNormalize)",
+            stacklevel=3,
+        )
+        return None
+    return found[0]
+
+
 def read_normalization(path: Path) -> Normalization | None:
     """Observation statistics from our ``.npz`` or from SB3's pickled ``VecNormalize``
     (``vecnormalize.pkl``; None when it did not normalise observations)."""

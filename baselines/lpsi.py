@@ -115,7 +115,7 @@ class LPsiSlip(_LPsiDynamic):
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         super().reset(view, mask)
         current = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
-        if self._previous is None or mask is None:
+        if self._previous is None or mask is None or self._previous[0].shape != current[0].shape:
             self._previous = current
             return
         index = masked_index(view.batch_size, mask)

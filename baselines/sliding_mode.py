@@ -527,23 +527,23 @@ class ITVSMC(_SlidingMode):
         start = {k: v[index] for k, v in self._initial.items()}
         drift = leader_drift(v_lead, w_lead, start["bearing"], start["distance"], view.offset)
         margin = self.design.margin
-        try:
-            cap = initial_cap(
-                start["error"], start["distance"], start["gamma"], drift,
-                switch_ratio=self.design.switch_ratio,
-                bounds=(margin * float(self._bounds[0]), margin * float(self._bounds[1])),
-                follower_offset=view.offset,
-            )  # fmt: skip
-        except ValueError:
-            # The leader's first command alone needs more than margin × the bounds: no C can
-            # help now (initial_leader="bounds" refuses such a design at reset); keep the design
-            # rather than stop the episode, and say so once.
+        cap, fits = _initial_cap(
+            start["error"], start["distance"], start["gamma"], drift,
+            switch_ratio=self.design.switch_ratio,
+            bounds=(margin * float(self._bounds[0]), margin * float(self._bounds[1])),
+            follower_offset=view.offset,
+        )  # fmt: skip
+        if not fits.all():
+            # The leader's first command alone needs more than margin × the bounds for these
+            # followers: no C can help them now (initial_leader="bounds" refuses such a design
+            # at reset); they keep their design, flagged, and every other follower is tightened.
+            self.design_details["feasible"][index] &= fits
             warnings.warn(
-                "itvsmc: the leader's first command alone exceeds margin × the bounds; the "
-                "t = 0 cap cannot cover it (use initial_leader='bounds' to refuse at reset)",
+                f"itvsmc: the leader's first command alone exceeds margin × the bounds for "
+                f"{int(np.count_nonzero(~fits))} follower(s); the t = 0 cap cannot cover it "
+                "(use initial_leader='bounds' to refuse at reset)",
                 stacklevel=3,
             )
-            return
         p = self._params
         c = np.minimum(p["C"][index][..., 0], cap)
         t_f = self.design.switch_ratio / c

@@ -4,8 +4,9 @@ load with ONE message style — the file, the field's path, the value and what i
 instead of an ``AttributeError`` or ``TypeError`` from deep inside (docs/scenarios.md).
 
 Accepted: a real number (Python or NumPy int/float, never ``bool`` or a string) for ``float``,
-finite unless the field says otherwise; an integer for ``int``; a ``str`` for ``str``; a list
-or tuple for ``tuple[...]`` (fixed or variable length, converted to a tuple); a mapping of the
+finite unless the field says otherwise; an integer (or an integral float) for ``int``; a
+``str`` for ``str``; a list, tuple or 1-d NumPy array for ``tuple[...]`` (fixed or variable
+length, converted to a tuple; a 0-d array counts as its number); a mapping of the
 dataclass's fields (or an instance) for a nested dataclass; ``None`` where the annotation
 allows it; a path name or a mapping with string keys for a path spec (``dict[str, Any]``).
 """
@@ -117,6 +118,8 @@ def _plural(hint: Any) -> str:
 
 
 def _coerce(owner: str, field: str, value: Any, hint: Any, finite: bool) -> Any:
+    if isinstance(value, np.ndarray):  # a script's arrays: 0-d as its number, 1-d as a list
+        value = value.item() if value.ndim == 0 else value.tolist() if value.ndim == 1 else value
     arms = _union_arms(hint)
     if arms is not None:
         if value is None and type(None) in arms:
@@ -133,11 +136,18 @@ def _coerce(owner: str, field: str, value: Any, hint: Any, finite: bool) -> Any:
     if hint is Any:
         return value
     if hint is float:
-        if not is_real(value) or (finite and not math.isfinite(value)):
+        try:
+            number = float(value) if is_real(value) else math.nan
+        except OverflowError:  # an integer beyond the float range
+            number = math.inf
+        if not is_real(value) or (finite and not math.isfinite(number)):
             raise ScenarioError(owner, field, value, _describe(hint))
-        return float(value)
+        return number
     if hint is int:
-        if not is_real(value) or not isinstance(value, int | np.integer):
+        integral = isinstance(value, int | np.integer) or (
+            isinstance(value, float | np.floating) and math.isfinite(value) and value == int(value)
+        )
+        if not is_real(value) or not integral:
             raise ScenarioError(owner, field, value, _describe(hint))
         return int(value)
     if hint is str:

@@ -110,7 +110,8 @@ class IcePatches:
         for name, bounds in (("radius", (0.0, 1e3)), ("mu", (0.0, 1e3))):
             a, b = getattr(self, name)
             if not bounds[0] < a <= b <= bounds[1]:
-                _fail("IcePatches", name, (a, b), f"(low, high) with {bounds[0]} < low <= high")
+                allowed = f"(low, high) with {bounds[0]:g} < low <= high <= {bounds[1]:g}"
+                _fail("IcePatches", name, (a, b), allowed)
         x0, x1, y0, y1 = self.region
         if not (x0 <= x1 and y0 <= y1 and max(map(abs, self.region)) < 1e5):
             allowed = "(x_min <= x_max, y_min <= y_max), each |.| < 1e5 m"

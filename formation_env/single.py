@@ -121,8 +121,8 @@ class FollowerEnv(gym.Env):
             self.render()
         outcome = (result.observations[0, 0], float(result.rewards[0, 0]), terminated, truncated,
                    info)  # fmt: skip
-        if terminated or truncated:
-            self._last = outcome
+        if terminated or truncated:  # kept apart from the info wrappers may write into
+            self._last = (*outcome[:4], dict(info))
         return outcome
 
     def _step_after_end(self):
@@ -133,7 +133,7 @@ class FollowerEnv(gym.Env):
                 "the last observation, reward 0.0 and the same terminated/truncated flags",
             )
         self._last_warned = True
-        return observation, 0.0, terminated, truncated, info
+        return observation, 0.0, terminated, truncated, dict(info)  # wrappers write into infos
 
     def render(self) -> np.ndarray | None:
         return self._rendering.render(self.episodes.sim)

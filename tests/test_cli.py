@@ -93,3 +93,16 @@ def test_plot_draws_the_learning_curve_of_a_run(tmp_path, capsys):
     assert (run / "learning_curve.png").stat().st_size > 1000
     assert main(["plot", str(run), "--baseline", "lpsi_io"]) == 1
     assert "NAME=VALUE" in capsys.readouterr().err
+
+
+def test_a_librarys_own_error_is_not_hidden_as_a_user_error(monkeypatch):
+    import numpy as np
+
+    import train.cli
+
+    def broken(args):
+        raise np.linalg.LinAlgError("Singular matrix")  # a ValueError subclass: a bug, not input
+
+    monkeypatch.setattr(train.cli, "_plot", broken)
+    with pytest.raises(np.linalg.LinAlgError):
+        main(["plot", "somewhere"])

@@ -90,3 +90,16 @@ def test_aec_step_after_the_end_is_pettingzoos_warning_and_changes_nothing():
     steps = env.unwrapped.episodes.sim.steps[0]
     env.step(np.zeros(2))  # after the end: PettingZoo's order enforcing warns, nothing runs
     assert env.unwrapped.episodes.sim.steps[0] == steps == 1
+
+
+def test_gymnasiums_episode_statistics_wrapper_survives_a_step_after_the_end():
+    env = gymnasium.wrappers.RecordEpisodeStatistics(
+        gymnasium.make(
+            "formation_env/Follower-v0", scenario="paper_b_mu07", formation_broken_distance=1e-3
+        )  # fmt: skip
+    )
+    env.reset(seed=0)
+    *_, info = env.step(np.zeros(2))
+    assert "episode" in info
+    with pytest.warns(UserWarning, match="after the episode ended"):
+        env.step(np.zeros(2))  # the wrapper asserts "episode" is not in a fresh info

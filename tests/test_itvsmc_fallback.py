@@ -6,6 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+import baselines
 from baselines.sliding_mode import ITVSMC, design_itvsmc
 from formation_env import get_scenario
 from train.evaluate import run_episodes
@@ -51,3 +52,45 @@ def test_fast_leaders_no_longer_stop_an_evaluation():
 def test_on_infeasible_is_checked():
     with pytest.raises(ValueError, match="itvsmc.on_infeasible"):
         ITVSMC(on_infeasible="ignore")
+
+
+def test_one_too_fast_leader_does_not_stop_the_others_first_command_tightening():
+    """The first-command cap is applied per follower: formations whose leader's first command
+    fits are tightened as they would be alone; the others keep their design, flagged."""
+    from baselines.sliding_mode import initial_cap, leader_drift
+    from formation_env.observe import formation_view
+    from formation_env.sim import BatchSim
+
+    base = get_scenario("held_out")
+    fast = dataclasses.replace(base.randomization, leader_speed_range=(1.0, 3.4))
+    scenario = base.replace(randomization=fast)
+    sim = BatchSim(scenario, 16, seed=20_000)
+    leader = baselines.make(scenario.leader_policy, scenario=scenario)
+    policy = ITVSMC()
+    view = formation_view(sim)
+    leader.reset(view)
+    with pytest.warns(UserWarning):
+        policy.reset(view)
+    before = policy.parameters()["C1"].copy()
+    start = {k: v.copy() for k, v in policy._initial.items()}
+    fitted = tightened = 0
+    with pytest.warns(UserWarning, match="first command alone exceeds"):
+        for _ in range(2):
+            view = formation_view(sim)
+            actions = np.concatenate([leader.act(view), policy.act(view)], axis=1)
+            sim.step(actions)
+    after = policy.parameters()["C1"]
+    v_lead, w_lead = view.forward_speed[:, view.parents[1:]], view.turn_rate[:, view.parents[1:]]
+    for b in range(16):
+        drift = leader_drift(v_lead[b], w_lead[b], start["bearing"][b], start["distance"][b],
+                             view.offset)  # fmt: skip
+        try:
+            cap = initial_cap(start["error"][b], start["distance"][b], start["gamma"][b], drift,
+                              switch_ratio=3.0, bounds=(0.9 * 3.0, 0.9 * 4.0),
+                              follower_offset=view.offset)  # fmt: skip
+        except ValueError:
+            continue  # this formation alone does not fit: kept as designed
+        fitted += 1
+        np.testing.assert_array_equal(after[b], np.minimum(before[b], cap))
+        tightened += int((after[b] < before[b]).any())
+    assert 0 < fitted < 16 and tightened >= 1

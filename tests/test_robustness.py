@@ -201,3 +201,14 @@ def test_fuzz_1e5_follower_steps_are_all_finite():
 @pytest.mark.slow
 def test_fuzz_1e6_follower_steps_are_all_finite():
     assert _fuzz(204_800, seed=11) >= 1_000_000
+
+
+def test_arrays_integral_floats_and_huge_integers():
+    scenario = get_scenario("paper_b_mu07")
+    arrays = scenario.replace(desired_distance=np.full(2, 4.0), leader_start=np.zeros(3),
+                              parents=np.array([0, 0]), leader_speed=np.array(2.0))  # fmt: skip
+    assert arrays.desired_distance == (4.0, 4.0) and arrays.parents == (0, 0)
+    assert type(arrays.leader_speed) is float and arrays.leader_start == (0.0, 0.0, 0.0)
+    assert scenario.replace(parents=(0.0, 0.0)).parents == (0, 0)
+    with pytest.raises(ScenarioError, match=r"leader_speed = 1000+ is not a finite number"):
+        scenario.replace(leader_speed=10**400)

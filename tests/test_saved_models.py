@@ -133,3 +133,23 @@ def test_a_plain_sac_zip_is_recognised(tmp_path):
     model = SAC("MlpPolicy", _env(), buffer_size=100, learning_starts=10, device="cpu")
     model.save(tmp_path / "sac.zip")
     assert agents.load(tmp_path / "sac.zip").model.__class__ is SAC
+
+
+def test_rl_zoo3s_layout_is_found_and_a_missing_one_is_said(saved, tmp_path):
+    _, plain_path, _, venv = saved
+    run = tmp_path / "run"
+    (run / "formation_env" / "Follower-v0").mkdir(parents=True)
+    shutil.copy(plain_path, run / "best_model.zip")
+    shutil.copy(plain_path.parent / "vecnormalize.pkl",
+                run / "formation_env" / "Follower-v0" / "vecnormalize.pkl")  # fmt: skip
+    policy = agents.load(run / "best_model.zip")
+    assert np.allclose(policy.normalization.mean, venv.obs_rms.mean)
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(plain_path, alone / "model.zip")
+    with pytest.warns(UserWarning, match="without observation statistics"):
+        assert agents.load(alone / "model.zip").normalization is None
+    (run / "other").mkdir()
+    shutil.copy(plain_path.parent / "vecnormalize.pkl", run / "other" / "vecnormalize.pkl")
+    with pytest.raises(ModelFileError, match="several vecnormalize.pkl"):
+        agents.load(run / "best_model.zip")

@@ -133,6 +133,18 @@ def _unknown(command: argparse.ArgumentParser, unknown: list[str]) -> str:
     return text
 
 
+def _user_error(error: BaseException) -> bool:
+    """What the commands raise for bad input — plain ValueError (unknown names, ranges),
+    the package's own typed errors, a missing or unreadable file — not a library's own
+    ValueError subclass (numpy's LinAlgError, …), which stays a traceback."""
+    from agents.model_files import ModelFileError
+    from formation_env.episode import UnknownOptionError
+    from formation_env.field_types import ScenarioError
+
+    ours = (ScenarioError, ModelFileError, UnknownOptionError)
+    return type(error) is ValueError or isinstance(error, ours) or isinstance(error, OSError)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser, commands = _build()
     later = _required_later(commands)
@@ -146,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ValueError, OSError) as error:  # the user's input: one line, no traceback
-        if args.debug:
+        if args.debug or not _user_error(error):
             raise
         print(f"formation {args.command}: error: {error} (--debug shows the traceback)",
               file=sys.stderr)  # fmt: skip
