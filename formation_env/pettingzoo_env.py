@@ -99,9 +99,9 @@ class FormationParallelEnv(ParallelEnv):
     of ``collision_radius`` overlap), or on numerical divergence; ``info["termination"]`` says
     which as an int code — 0 none, 1 diverged, 2 collision, 3 formation_broken
     (``formation_env.TERMINATION_NAMES[code]``): infos hold numbers only, so TorchRL and RLlib
-    can spec them. After the end, ``step`` simulates nothing: it warns once (PettingZoo's
-    "step() called after all agents are terminated or truncated") and returns five empty
-    dicts, as PettingZoo's order enforcing does for the AEC env; ``step`` before the first
+    can spec them. After the end, ``step`` simulates nothing: it warns once per episode and
+    returns five empty dicts (no agent is alive), as PettingZoo's order enforcing warns for
+    the AEC env (formation_env/face_order.py); ``step`` before the first
     ``reset`` raises ``ResetNeeded``. The AEC ``env`` checks each agent's action on its own
     turn (a NaN is refused there, nothing changed).
 
