@@ -111,10 +111,7 @@ class LeaderIO(_PathFollower):
             motion[:, 0, LOOK_AHEAD : LOOK_AHEAD + 2], self.segment, view.path_index
         )
         if self._model is None or self._model[0] is not view.robot:
-            r = view.robot
-            values = (r.mass, r.inertia, r.wheel_inertia, r.wheel_radius, r.half_axle)
-            values += (r.com_offset, r.look_ahead, r.torque_max)
-            self._model = r, np.array(values)
+            self._model = view.robot, models.model_row(view.robot)
         gains = self.stiffness, self.damping, self.speed_gain, self.min_alignment
         torque = _io_torques(
             motion, lateral, path_heading, curvature, view.leader_speed, self._model[1], *gains

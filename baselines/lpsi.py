@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines import lpsi_compiled
+from baselines import lpsi_compiled, models
 from baselines.base import Policy, masked_index
 from formation_env.observe import FormationView
 
@@ -82,7 +82,7 @@ class LPsiIO(_LPsiDynamic):
         (baselines/lpsi_compiled.py; the numpy form is the reference in
         tests/test_lpsi_compiled.py)."""
         if self._model is None or self._model[0] is not view.robot:
-            self._model = view.robot, lpsi_compiled.model_row(view.robot)
+            self._model = view.robot, models.model_row(view.robot)
         return lpsi_compiled.io_torques(
             view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
             self._model[1], float(self.stiffness), float(self.damping), float(self.min_distance),
@@ -133,7 +133,7 @@ class LPsiSlip(_LPsiDynamic):
             or self._rows[0] is not view.robot
             or self._rows[1] is not (view.traction)
         ):
-            rows = lpsi_compiled.model_row(view.robot), lpsi_compiled.traction_row(view.traction)
+            rows = models.model_row(view.robot), models.traction_row(view.traction)
             self._rows = (view.robot, view.traction, *rows)
         return lpsi_compiled.slip_torques(
             view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,

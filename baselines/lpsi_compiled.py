@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from baselines.slip_model_compiled import slip_terms
-from formation_env.geometry_compiled import wrap
+from formation_env.geometry_compiled import lpsi_drift, wrap
 from formation_env.measure import (
     BEARING,
     DISTANCE,
@@ -47,9 +47,7 @@ def kinematic_commands(motion, errors, parents, desired_distance, desired_bearin
             l, psi = errors[b, f, DISTANCE], errors[b, f, BEARING]
             gamma = errors[b, f, RELATIVE_HEADING]
             v_k, w_k = motion[b, k, FORWARD_SPEED], motion[b, k, TURN_RATE]
-            cos_psi, sin_psi = math.cos(psi), math.sin(psi)
-            drift_l = -v_k * cos_psi - offset * w_k * sin_psi
-            drift_psi = (v_k * sin_psi - offset * w_k * cos_psi) / l - w_k
+            drift_l, drift_psi = lpsi_drift(l, psi, v_k, w_k, offset)
             nu_l = -distance_gain * (l - desired_distance[f]) - drift_l
             nu_psi = -bearing_gain * wrap(psi - desired_bearing[f]) - drift_psi
             cos_g, sin_g = math.cos(gamma), math.sin(gamma)
@@ -187,16 +185,3 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
             previous_acc[b, r, 1] = motion[b, r, LOOK_AHEAD_ACCELERATION + 1]
             previous_turn[b, r] = motion[b, r, TURN_ACCELERATION]
     return out
-
-
-def traction_row(traction) -> np.ndarray:
-    """(B, C, E, v_eps) of a TractionParams, the ``traction`` of :func:`slip_torques`."""
-    return np.array([traction.stiffness, traction.shape, traction.curvature,
-                     traction.velocity_epsilon])  # fmt: skip
-
-
-def model_row(robot) -> np.ndarray:
-    """(M, I, Iw, r, b, d, L, τ_max) of a RobotParams, the ``model`` of :func:`io_torques`."""
-    values = (robot.mass, robot.inertia, robot.wheel_inertia, robot.wheel_radius)
-    return np.array(values + (robot.half_axle, robot.com_offset, robot.look_ahead,
-                              robot.torque_max))  # fmt: skip

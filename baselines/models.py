@@ -193,3 +193,18 @@ def damped_torques(
     force_rates = np.linalg.solve(geometry_rows, wanted[..., None])[..., 0]
     lam = damping * zero_slip_gain
     return force_rates * torque_gain / (torque_gain**2 + lam**2)
+
+
+def traction_row(traction: TractionParams) -> np.ndarray:
+    """(B, C, E, v_eps) of a TractionParams, the ``traction`` row the compiled
+    slip-model laws read (baselines/lpsi_compiled.py)."""
+    return np.array([traction.stiffness, traction.shape, traction.curvature,
+                     traction.velocity_epsilon])  # fmt: skip
+
+
+def model_row(robot: RobotParams) -> np.ndarray:
+    """(M, I, Iw, r, b, d, L, τ_max) of a RobotParams, the ``model`` row the
+    compiled model-based laws read (leader_io, lpsi_io, lpsi_slip)."""
+    values = (robot.mass, robot.inertia, robot.wheel_inertia, robot.wheel_radius)
+    return np.array(values + (robot.half_axle, robot.com_offset, robot.look_ahead,
+                              robot.torque_max))  # fmt: skip

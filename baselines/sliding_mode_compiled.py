@@ -10,6 +10,7 @@ import math
 
 from numba import njit
 
+from formation_env.geometry_compiled import lpsi_drift
 from formation_env.measure import BEARING, DISTANCE, FORWARD_SPEED, RELATIVE_HEADING, TURN_RATE
 
 _TWO_PI = 2.0 * math.pi
@@ -33,9 +34,7 @@ def sliding_mode_step(motion, errors, parents, desired_distance, desired_bearing
             e1 = l - desired_distance[f]
             e2 = math.pi - ((math.pi - (psi - desired_bearing[f])) % _TWO_PI)
             v_k, w_k = motion[b, k, FORWARD_SPEED], motion[b, k, TURN_RATE]
-            cos_p, sin_p = math.cos(psi), math.sin(psi)
-            spin = offset * w_k
-            drift = (-v_k * cos_p - spin * sin_p, (v_k * sin_p - spin * cos_p) / l - w_k)
+            drift = lpsi_drift(l, psi, v_k, w_k, offset)
             w = [0.0, 0.0]
             for c in range(2):
                 e = e1 if c == 0 else e2

@@ -4,7 +4,7 @@ load with ONE message style — the file, the field's path, the value and what i
 instead of an ``AttributeError`` or ``TypeError`` from deep inside (docs/scenarios.md).
 
 Accepted: a real number (Python or NumPy int/float, never ``bool`` or a string) for ``float``,
-finite unless the field says otherwise; an integer (or an integral float) for ``int``; a
+always finite; an integer (or an integral float) for ``int``; a
 ``str`` for ``str``; a list, tuple or 1-d NumPy array for ``tuple[...]`` (fixed or variable
 length, converted to a tuple; a 0-d array counts as its number); a mapping of the
 dataclass's fields (or an instance) for a nested dataclass; ``None`` where the annotation
@@ -61,14 +61,14 @@ def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
-def coerce_fields(obj: Any, owner: str, finite_exempt: tuple[str, ...] = ()) -> None:
+def coerce_fields(obj: Any, owner: str) -> None:
     """Check every field of the frozen dataclass ``obj`` against its annotation and store the
-    canonical value (tuples for lists, floats for ints, dataclasses for mappings). Float fields
-    must be finite, except those named in ``finite_exempt``. Raises :class:`ScenarioError`."""
+    canonical value (tuples for lists, floats for ints, dataclasses for mappings); float fields
+    must be finite. Raises :class:`ScenarioError`."""
     hints = _hints(type(obj))
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
-        checked = _coerce(owner, f.name, value, hints[f.name], f.name not in finite_exempt)
+        checked = _coerce(owner, f.name, value, hints[f.name])
         if checked is not value:
             object.__setattr__(obj, f.name, checked)
 
@@ -91,8 +91,6 @@ def _describe(hint: Any) -> str:
         return "an integer"
     if hint is str:
         return "a string"
-    if hint is bool:
-        return "true or false"
     if dataclasses.is_dataclass(hint):
         names = ", ".join(f.name for f in dataclasses.fields(hint))
         return f"a mapping of {hint.__name__} fields ({names})"
@@ -117,7 +115,7 @@ def _plural(hint: Any) -> str:
     )
 
 
-def _coerce(owner: str, field: str, value: Any, hint: Any, finite: bool) -> Any:
+def _coerce(owner: str, field: str, value: Any, hint: Any) -> Any:
     if isinstance(value, np.ndarray):  # a script's arrays: 0-d as its number, 1-d as a list
         value = value.item() if value.ndim == 0 else value.tolist() if value.ndim == 1 else value
     arms = _union_arms(hint)
@@ -127,12 +125,12 @@ def _coerce(owner: str, field: str, value: Any, hint: Any, finite: bool) -> Any:
         concrete = [a for a in arms if a is not type(None)]
         if len(concrete) == 1:
             try:
-                return _coerce(owner, field, value, concrete[0], finite)
+                return _coerce(owner, field, value, concrete[0])
             except ScenarioError as error:
                 if error.field != field or error.range:  # about something inside the value
                     raise
                 raise ScenarioError(owner, field, value, _describe(hint)) from None
-        raise ScenarioError(owner, field, value, _describe(hint))  # not used by our fields
+        raise TypeError(f"field_types: unsupported annotation {hint!r} of {owner}.{field}")
     if hint is Any:
         return value
     if hint is float:
@@ -140,7 +138,7 @@ def _coerce(owner: str, field: str, value: Any, hint: Any, finite: bool) -> Any:
             number = float(value) if is_real(value) else math.nan
         except OverflowError:  # an integer beyond the float range
             number = math.inf
-        if not is_real(value) or (finite and not math.isfinite(number)):
+        if not is_real(value) or not math.isfinite(number):
             raise ScenarioError(owner, field, value, _describe(hint))
         return number
     if hint is int:
@@ -154,10 +152,6 @@ def _coerce(owner: str, field: str, value: Any, hint: Any, finite: bool) -> Any:
         if not isinstance(value, str):
             raise ScenarioError(owner, field, value, _describe(hint))
         return value
-    if hint is bool:
-        if not isinstance(value, bool | np.bool_):
-            raise ScenarioError(owner, field, value, _describe(hint))
-        return bool(value)
     if dataclasses.is_dataclass(hint):
         if isinstance(value, hint):
             return value
@@ -179,7 +173,7 @@ def _coerce(owner: str, field: str, value: Any, hint: Any, finite: bool) -> Any:
             raise ScenarioError(owner, field, value, _describe(hint))
         items = args[:1] * len(value) if variable else args
         return tuple(
-            _coerce(owner, f"{field}[{i}]", v, h, finite)
+            _coerce(owner, f"{field}[{i}]", v, h)
             for i, (v, h) in enumerate(zip(value, items, strict=True))
         )
     raise TypeError(f"field_types: unsupported annotation {hint!r} of {owner}.{field}")

@@ -26,6 +26,16 @@ def wrap(angle):
     return wrapped + _TWO_PI if wrapped <= -_PI else wrapped
 
 
+@njit(cache=True, inline="always")
+def lpsi_drift(distance, bearing, leader_speed, leader_turn_rate, leader_offset):
+    """geometry.lpsi_drift for one follower: F = (−v_L cos ψ − L_L ω_L sin ψ,
+    (v_L sin ψ − L_L ω_L cos ψ)/l − ω_L), the drift of ż = G u + F from the leader's motion."""
+    cos_psi, sin_psi = math.cos(bearing), math.sin(bearing)
+    spin = leader_offset * leader_turn_rate
+    return (-leader_speed * cos_psi - spin * sin_psi,
+            (leader_speed * sin_psi - spin * cos_psi) / distance - leader_turn_rate)  # fmt: skip
+
+
 @njit(cache=True)
 def procrustes(point, heading, parents, desired_distance, desired_bearing):
     """(B,) size-and-shape Procrustes distance between the look-ahead points (B, R, 2) and the

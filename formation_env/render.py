@@ -329,12 +329,12 @@ class Renderer:
     def _draw_ice(self, draw, ice, formation: int, camera) -> None:
         """This episode's ice discs of ``formation`` (drawn per reset, so not part of the cached
         background), then the leader's path again on top of them."""
-        if ice is None or not ice.shape[1] or not (ice[formation, :, 2] > 0).any():
+        discs = ice[formation][ice[formation, :, 2] > 0]
+        if not len(discs):
             return
-        for x, y, radius, mu in ice[formation]:
-            if radius > 0:
-                disc = FrictionPatch(shape="disc", center=(x, y), size=(radius,), mu=mu)
-                self._draw_patch(draw, disc, mu_colour(mu), camera)
+        for x, y, radius, mu in discs:
+            disc = FrictionPatch(shape="disc", center=(x, y), size=(radius,), mu=mu)
+            self._draw_patch(draw, disc, mu_colour(mu), camera)
         line = self._to_pixels(self.path, camera)
         draw.line(line.ravel().tolist(), fill=PATH, width=2)
 
@@ -403,7 +403,7 @@ class Renderer:
         image = self._base_image(camera)
         draw = ImageDraw.Draw(image)
         scale = camera[2]
-        self._draw_ice(draw, getattr(sim, "ice_patches", None), formation, camera)
+        self._draw_ice(draw, sim.ice_patches, formation, camera)
         self._draw_trails(draw, camera)
         slot_radius = max(SLOT_RADIUS * scale, 4.0)
         for j, point in enumerate(self._to_pixels(desired, camera)[1:], start=1):

@@ -177,11 +177,10 @@ class FollowerStart:
 
     def __post_init__(self) -> None:
         coerce_fields(self, "FollowerStart")
-        by_pose = self.x is not None and self.y is not None
-        by_lpsi = self.l is not None and self.psi is not None
         given = {k: getattr(self, k) for k in ("x", "y", "l", "psi")}
         given = {k: v for k, v in given.items() if v is not None}
-        if by_pose == by_lpsi or len(given) != 2:
+        by_lpsi = set(given) == {"l", "psi"}
+        if set(given) != {"x", "y"} and not by_lpsi:
             raise ScenarioError(
                 "FollowerStart", "(x, y, l, psi)", given, "exactly one of (x, y) or (l, psi)"
             )

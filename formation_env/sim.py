@@ -63,7 +63,6 @@ def draw_ice(rng: np.random.Generator, spec: Any, n: int) -> np.ndarray:
 def on_ice(points: np.ndarray, discs: np.ndarray, mu: np.ndarray) -> np.ndarray:
     """μ (n, R) with every robot point (n, R, 2) inside a disc (n, P, 4) set to its μ (the last
     disc that contains it wins)."""
-    mu = mu.copy()
     for p in range(discs.shape[1]):
         disc = discs[:, None, p]  # (n, 1, 4)
         inside = (points[..., 0] - disc[..., 0]) ** 2 + (points[..., 1] - disc[..., 1]) ** 2
@@ -128,8 +127,8 @@ class BatchSim:
         """(B,) which entry of the scenario's path family each formation's leader follows."""
         self.mu = np.full(shape, scenario.friction.mu)
         rand = scenario.randomization
-        self._ice_spec = rand.ice_patches if rand is not None else None
-        ice_slots = self._ice_spec.count[1] if self._ice_spec is not None else 0
+        ice = rand.ice_patches if rand is not None else None
+        ice_slots = ice.count[1] if ice is not None else 0
         self.ice_patches = np.zeros((self.batch_size, ice_slots, 4))
         """(B, P, 4) this episode's ice discs per formation: centre x, y (m), radius (m; 0: no
         disc in that slot), μ — drawn at reset from ``randomization.ice_patches``."""

@@ -88,8 +88,7 @@ def test_other_numba_users_keep_numbas_behaviour(tmp_path):
 def test_formation_env_heals_its_own_cache():
     from numba.core import caching
 
-    import formation_env
+    import formation_env  # noqa: F401 (importing it installs the net)
 
     assert getattr(caching.Cache.load_overload, "_formation_env_heals", False)
     assert any(root.name == "formation_env" for root in cache_heal._ROOTS)
-    assert formation_env.BatchSim is not None
