@@ -20,6 +20,8 @@ _REGISTRY: dict[str, tuple[str, str]] = {
     "lpsi_kinematic": ("baselines.lpsi", "LPsiKinematic"),
     "lpsi_io": ("baselines.lpsi", "LPsiIO"),
     "lpsi_slip": ("baselines.lpsi", "LPsiSlip"),
+    "lpsi_slip_estimated": ("baselines.lpsi", "LPsiSlipEstimated"),
+    "lpsi_slip_robust": ("baselines.lpsi", "LPsiSlipRobust"),
     "itvsmc": ("baselines.sliding_mode", "ITVSMC"),
     "smc": ("baselines.sliding_mode", "SMC"),
 }

@@ -22,6 +22,7 @@ import numpy as np
 
 from baselines import lpsi_compiled, models
 from baselines.base import Policy, masked_index
+from formation_env import estimation
 from formation_env.observe import FormationView
 
 
@@ -111,16 +112,25 @@ class LPsiSlip(_LPsiDynamic):
         self.traction_damping = traction_damping
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self._rows: tuple | None = None  # (robot, traction, their parameter arrays)
+        self._switching = np.zeros(4)  # the robust outer loop's (K_l, K_ψ, φ_l, φ_ψ); off
+        self._sliding = np.zeros((0, 0, 5))
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         super().reset(view, mask)
         current = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
+        shape = (view.batch_size, view.num_followers, 5)
         if self._previous is None or mask is None or self._previous[0].shape != current[0].shape:
             self._previous = current
+            self._sliding = np.zeros(shape)
             return
         index = masked_index(view.batch_size, mask)
         self._previous[0][index] = current[0][index]
         self._previous[1][index] = current[1][index]
+        self._sliding[index] = 0.0
+
+    def _motion(self, view: FormationView) -> np.ndarray:
+        """The motion buffer the law reads (the measured one; see LPsiSlipEstimated)."""
+        return view.motion
 
     def act(self, view: FormationView) -> np.ndarray:
         """The torques of z⃛ = −k_i z̈ − k_v ż − k_p e on the slip model, compiled
@@ -136,8 +146,74 @@ class LPsiSlip(_LPsiDynamic):
             rows = models.model_row(view.robot), models.traction_row(view.traction)
             self._rows = (view.robot, view.traction, *rows)
         return lpsi_compiled.slip_torques(
-            view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
-            self._rows[2], self._rows[3], np.asarray(self.gains, dtype=float),
+            self._motion(view), view.errors, view.parents, view.desired_distance,
+            view.desired_bearing, self._rows[2], self._rows[3], np.asarray(self.gains, float),
             float(self.traction_damping), float(self.min_distance), float(view.control_dt),
-            self._previous[0], self._previous[1],
+            self._previous[0], self._previous[1], self._switching, self._sliding,
         )  # fmt: skip
+
+
+class LPsiSlipEstimated(LPsiSlip):
+    """The slip-sensitive law fed by the online estimator (formation_env.estimation) instead of
+    the truth: its own velocity (hence slip ratios and slip angle) and μ come from wheel
+    encoders, an IMU and a ground-speed sensor; the leader's broadcast is unchanged."""
+
+    name = "lpsi_slip_estimated"
+    description = "l-psi input-output linearisation, third order, slip and mu estimated online"
+    requires = {"model": "slip"}
+
+    def __init__(
+        self,
+        gains: tuple[float, float, float] = (50.0, 200.5, 102.0),
+        traction_damping: float = 0.05,
+        min_distance: float = 0.2,
+        sensors: estimation.Sensors | dict | None = None,
+        settings: estimation.EstimatorSettings | dict | None = None,
+        seed: int | None = 0,
+    ) -> None:
+        super().__init__(gains, traction_damping, min_distance)
+        if isinstance(sensors, dict):
+            sensors = estimation.Sensors(**sensors)
+        if isinstance(settings, dict):
+            settings = estimation.EstimatorSettings(**settings)
+        self.estimator = estimation.SlipEstimator(sensors, settings, seed)
+
+    def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
+        super().reset(view, mask)
+        self.estimator.reset(view, mask)
+
+    def _motion(self, view: FormationView) -> np.ndarray:
+        return estimation.estimated_motion(view, self.estimator.update(view))
+
+
+class LPsiSlipRobust(LPsiSlipEstimated):
+    """The slip-sensitive law with paper A's integral sliding surface as an outer loop:
+    ν = ν_nominal − K sat(σ/φ) on the l-ψ errors (docs/sliding_mode.md), compensating a
+    mismatched model. ``estimated=False`` gives it the true slip and μ (as ``lpsi_slip``)."""
+
+    name = "lpsi_slip_robust"
+    description = "l-psi slip-sensitive law with an integral sliding-mode outer loop"
+
+    def __init__(
+        self,
+        gains: tuple[float, float, float] = (50.0, 200.5, 102.0),
+        switching_gain: tuple[float, float] = (20.0, 20.0),
+        boundary_layer: tuple[float, float] = (1.0, 1.0),
+        estimated: bool = False,
+        traction_damping: float = 0.05,
+        min_distance: float = 0.2,
+        sensors: estimation.Sensors | dict | None = None,
+        settings: estimation.EstimatorSettings | dict | None = None,
+        seed: int | None = 0,
+    ) -> None:
+        super().__init__(gains, traction_damping, min_distance, sensors, settings, seed)
+        k_l, k_b = switching_gain
+        phi_l, phi_b = boundary_layer
+        _check_positive(self.name, switching_gain_l=k_l, switching_gain_psi=k_b,
+                        boundary_layer_l=phi_l, boundary_layer_psi=phi_b)  # fmt: skip
+        self._switching = np.array([k_l, k_b, phi_l, phi_b], dtype=float)
+        self.estimated = bool(estimated)
+        self.requires = {"model": "slip"} if estimated else {"model": "slip", "mu": True}
+
+    def _motion(self, view: FormationView) -> np.ndarray:
+        return super()._motion(view) if self.estimated else view.motion

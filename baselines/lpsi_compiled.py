@@ -119,13 +119,19 @@ def io_torques(motion, errors, parents, desired_distance, desired_bearing, model
 @njit(cache=True)
 def slip_torques(motion, errors, parents, desired_distance, desired_bearing, model, traction,
                  gains, traction_damping, min_distance, control_dt, previous_acc,
-                 previous_turn):  # fmt: skip
+                 previous_turn, switching, sliding):  # fmt: skip
     """(B, F, 2) wheel torques of the slip-sensitive third-order law z⃛ = −k_i z̈ − k_v ż − k_p e
     on the slip model (``gains`` = (k_p, k_v, k_i)): P⃛_F = Q diag(g) τ + drift
     (:func:`baselines.slip_model_compiled.slip_terms`), the direct leader's jerk differenced
     from the previous broadcast (``previous_acc`` (B, R, 2), ``previous_turn`` (B, R), updated
     in place to this step's), Ḟ from the 2×2 system J Q Ḟ = ν − free, τ_i = Ḟ_i g_i/(g_i² +
-    λ_i²) with λ = damping × g(0), NaN → 0, clipped to ±τ_max."""
+    λ_i²) with λ = damping × g(0), NaN → 0, clipped to ±τ_max.
+
+    ``switching`` = (K_l, K_ψ, φ_l, φ_ψ): the integral sliding-mode outer loop
+    (docs/sliding_mode.md) adds −K sat(σ/φ) to ν, σ = z̈ + k_i ż + k_v e + k_p ∫e dt minus its
+    value at the first step, with ``sliding`` (B, F, 5) its state (∫e, the two offsets, a
+    started flag), updated in place; K = 0 switches it off (the plain law). Where a torque
+    saturates, σ restarts from zero at the next step (anti-windup)."""
     kp, kv, ki = gains[0], gains[1], gains[2]
     torque_max = model[7]
     batch, followers = errors.shape[0], errors.shape[1]
@@ -161,6 +167,17 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
             e_b = wrap(errors[b, f, BEARING] - desired_bearing[f])
             nu_l = -ki * z_ddot_l - kv * z_dot_l - kp * e_l
             nu_b = -ki * z_ddot_b - kv * z_dot_b - kp * e_b
+            raw_l = raw_b = 0.0
+            if switching[0] > 0.0 or switching[1] > 0.0:
+                st = sliding[b, f]
+                raw_l = z_ddot_l + ki * z_dot_l + kv * e_l + kp * st[0]
+                raw_b = z_ddot_b + ki * z_dot_b + kv * e_b + kp * st[1]
+                if st[4] == 0.0:  # σ(0) = 0: no reaching phase
+                    st[2], st[3], st[4] = raw_l, raw_b, 1.0
+                nu_l -= switching[0] * min(max((raw_l - st[2]) / switching[2], -1.0), 1.0)
+                nu_b -= switching[1] * min(max((raw_b - st[3]) / switching[3], -1.0), 1.0)
+                st[0] += e_l * control_dt
+                st[1] += e_b * control_dt
             free_l = (3 * (vx * ax + vy * ay) - 3 * l_dot * l_ddot) / l
             free_b = ((vx * ay - vy * ax) - 2 * (l_dot**2 + l * l_ddot) * beta_dot
                       - 4 * l * l_dot * beta_ddot) / l**2  # fmt: skip
@@ -174,12 +191,18 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
             det = d00 * d11 - d01 * d10
             rates = ((d11 * r_l - d01 * r_b) / det, (d00 * r_b - d10 * r_l) / det)
             gain, zero = (g1, g2), (z1, z2)
+            saturated = False
             for i in range(2):
                 lam = traction_damping * zero[i]
                 value = rates[i] * gain[i] / (gain[i] ** 2 + lam**2)
                 if math.isnan(value):
                     value = 0.0
+                saturated = saturated or abs(value) > torque_max
                 out[b, f, i] = min(max(value, -torque_max), torque_max)
+            if saturated and (switching[0] > 0.0 or switching[1] > 0.0):
+                # anti-windup: the torques could not follow ν, so σ restarts from zero here
+                sliding[b, f, 2] += raw_l - sliding[b, f, 2] + kp * e_l * control_dt
+                sliding[b, f, 3] += raw_b - sliding[b, f, 3] + kp * e_b * control_dt
         for r in range(motion.shape[1]):
             previous_acc[b, r, 0] = motion[b, r, LOOK_AHEAD_ACCELERATION]
             previous_acc[b, r, 1] = motion[b, r, LOOK_AHEAD_ACCELERATION + 1]

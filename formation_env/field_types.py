@@ -91,6 +91,8 @@ def _describe(hint: Any) -> str:
         return "an integer"
     if hint is str:
         return "a string"
+    if hint is bool:
+        return "true or false"
     if dataclasses.is_dataclass(hint):
         names = ", ".join(f.name for f in dataclasses.fields(hint))
         return f"a mapping of {hint.__name__} fields ({names})"
@@ -148,6 +150,10 @@ def _coerce(owner: str, field: str, value: Any, hint: Any) -> Any:
         if not is_real(value) or not integral:
             raise ScenarioError(owner, field, value, _describe(hint))
         return int(value)
+    if hint is bool:  # true/false only: 0, 1 or "yes" are refused
+        if not isinstance(value, bool | np.bool_):
+            raise ScenarioError(owner, field, value, _describe(hint))
+        return bool(value)
     if hint is str:
         if not isinstance(value, str):
             raise ScenarioError(owner, field, value, _describe(hint))

@@ -54,7 +54,8 @@ class FormationView:
     desired_bearing: np.ndarray  # (F,) ψ_d, rad
     leader_speed: np.ndarray  # (B,) the leader's desired speed, m/s
     path_index: np.ndarray  # (B,) entry of the scenario's path family the leader follows
-    # --- the model a model-based controller may know (with ``mu`` below) -------------------
+    # --- the model a model-based controller may know (with ``mu`` below); the scenario's
+    # ``controller_model`` may make it differ from the plant (model mismatch) -------------
     robot: RobotParams
     traction: TractionParams
     offset: float  # look-ahead distance from the axle centre P0: L or L + d, m
@@ -78,7 +79,8 @@ class FormationView:
                                "over the last control step")  # fmt: skip
     last_action = _channels("motion", measure.LAST_ACTION, 2, "(B, R, 2) the last actions "
                             "after clipping")  # fmt: skip
-    mu = _channels("motion", measure.MU, 1, "(B, R) friction coefficient under each robot")
+    mu = _channels("motion", measure.MU, 1, "(B, R) friction coefficient under each robot, as "
+                   "the laws are told (the truth × controller_model.mu_scale)")  # fmt: skip
     distance = _channels("errors", measure.DISTANCE, 1, "(B, F) l to the direct leader, m")
     bearing = _channels("errors", measure.BEARING, 1, "(B, F) ψ, rad")
     relative_heading = _channels("errors", measure.RELATIVE_HEADING, 1, "(B, F) γ = θ_k + ψ "
@@ -109,10 +111,13 @@ def measurement_buffers(sim: BatchSim) -> tuple[np.ndarray, np.ndarray]:
 
 def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> FormationView:
     """The view of ``sim`` over buffers that :func:`measure.measure` has just filled (made
-    read-only here: the view is a snapshot)."""
+    read-only here: the view is a snapshot). The model fields and ``mu`` are what the
+    scenario's ``controller_model`` tells the laws (the plant's own by default)."""
+    s = sim.scenario
+    if s.controller_model.mu_scale != 1.0:
+        motion[..., measure.MU] *= s.controller_model.mu_scale
     motion.setflags(write=False)
     errors.setflags(write=False)
-    s = sim.scenario
     return FormationView(
         time=sim.time,  # BatchSim replaces these three, never changes them in place
         control_dt=s.sim.control_dt,
@@ -124,8 +129,8 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
         desired_bearing=sim.desired_bearing,
         leader_speed=sim.leader_speed,
         path_index=sim.path_index,
-        robot=s.robot,
-        traction=s.traction,
+        robot=s.model_robot,
+        traction=s.model_traction,
         offset=sim.look_ahead_offset,
     )
 

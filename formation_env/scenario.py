@@ -10,6 +10,7 @@ the reference experiments live in :mod:`formation_env.presets`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 from dataclasses import dataclass, field, fields
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from formation_env.controller_model import ControllerModel
 from formation_env.field_types import ScenarioError, coerce_fields, unknown_field
 from formation_env.params import InnerLoopParams, RobotParams, SimParams, TractionParams
 
@@ -231,6 +233,8 @@ class Scenario:
     collision_radius: float | None = 0.3
     """Robot disc radius (m) for collision termination; None switches it off."""
     randomization: Randomization | None = None
+    controller_model: ControllerModel = field(default_factory=ControllerModel)
+    """What the model-based laws are told (model mismatch; formation_env.controller_model)."""
 
     def __post_init__(self) -> None:
         coerce_fields(self, self._owner)
@@ -287,6 +291,16 @@ class Scenario:
                     _fail(owner, f"follower_start[{i}].{name}", value, inside)
             if start.l is not None and not reach < box:
                 _fail(owner, f"follower_start[{i}].l", start.l, inside + " from the leader")
+
+    @functools.cached_property
+    def model_robot(self) -> RobotParams:
+        """The robot parameters the model-based laws invert (``controller_model``)."""
+        return self.controller_model.robot(self.robot)
+
+    @functools.cached_property
+    def model_traction(self) -> TractionParams:
+        """The traction shape the model-based laws assume (``controller_model``)."""
+        return self.controller_model.traction_of(self.traction)
 
     @property
     def num_followers(self) -> int:

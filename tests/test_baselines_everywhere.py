@@ -9,7 +9,10 @@ from baselines.rollout import rollout
 from formation_env import get_scenario
 
 LEADERS = ("kanayama", "leader_io", "leader_slip")
-FOLLOWERS = ("lpsi_kinematic", "lpsi_io", "lpsi_slip", "itvsmc", "smc")
+FOLLOWERS = (
+    "lpsi_kinematic", "lpsi_io", "lpsi_slip", "lpsi_slip_estimated", "lpsi_slip_robust", "itvsmc",
+    "smc",
+)  # fmt: skip
 
 
 def _claims(name):

@@ -46,8 +46,11 @@ def _numpy_io(view, stiffness, damping, min_distance):
     return np.clip(np.nan_to_num(torque, nan=0.0), -bound, bound)
 
 
-def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_distance=0.2):
-    """The slip-sensitive law in numpy; ``previous`` (acc, turn_acc) of all robots, or None."""
+def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_distance=0.2,
+                robust=None):  # fmt: skip
+    """The slip-sensitive law in numpy; ``previous`` (acc, turn_acc) of all robots, or None.
+    ``robust``: the integral sliding-mode outer loop's state dict (K, phi, integral, offset),
+    written out independently of the compiled one."""
     kp, kv, ki = gains
     if previous is None:
         previous = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
@@ -63,7 +66,14 @@ def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_di
     z_dot = np.stack([rel.distance_rate, rel.bearing_rate - _parents(view, view.turn_rate)], -1)
     z_ddot = relative.second(rel, rho_dot, rho_ddot)
     z_ddot[..., 1] -= _parents(view, view.turn_acceleration)
-    nu = -ki * z_ddot - kv * z_dot - kp * _errors(view)
+    e = _errors(view)
+    nu = -ki * z_ddot - kv * z_dot - kp * e
+    if robust is not None:
+        raw = z_ddot + ki * z_dot + kv * e + kp * robust["integral"]
+        if robust["offset"] is None:
+            robust["offset"] = raw.copy()
+        nu -= robust["K"] * np.clip((raw - robust["offset"]) / robust["phi"], -1.0, 1.0)
+        robust["integral"] = robust["integral"] + e * view.control_dt
     free = relative.third_remainder(rel, rho_dot, rho_ddot)
     free[..., 1] -= _parents(view, turn_jerk)
     free += np.einsum("...ij,...j->...i", rel.jacobian, terms.jerk.drift - _parents(view, jerk))
@@ -71,7 +81,12 @@ def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_di
                                    terms.torque_gain_at_zero_slip, nu - free, damping)  # fmt: skip
     bound = view.robot.torque_max
     current = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
-    return np.clip(np.nan_to_num(torque, nan=0.0), -bound, bound), current
+    torque = np.nan_to_num(torque, nan=0.0)
+    if robust is not None:  # anti-windup: σ restarts from zero where a torque saturated
+        saturated = (np.abs(torque) > bound).any(axis=-1)
+        restart = raw + kp * e * view.control_dt
+        robust["offset"] = np.where(saturated[..., None], restart, robust["offset"])
+    return np.clip(torque, -bound, bound), current
 
 
 def _views(name, plant_changes, steps=120, seed=2):
@@ -129,3 +144,22 @@ def test_lpsi_slip_equals_the_numpy_law(name):
         np.testing.assert_allclose(torque, expected, rtol=1e-12, atol=1e-12)
         saturated.append(np.abs(torque) >= view.robot.torque_max)
     assert 0.001 < np.mean(saturated) < 0.95  # both regimes were exercised
+
+
+@pytest.mark.parametrize("name", ["paper_b_mu03", "paper_b_mu07"])
+def test_lpsi_slip_robust_equals_the_numpy_outer_loop(name):
+    """The integral sliding-mode outer loop (docs/sliding_mode.md) against its numpy form."""
+    K, phi = np.array([6.0, 9.0]), np.array([0.7, 1.3])
+    law = baselines.make("lpsi_slip_robust", switching_gain=tuple(K), boundary_layer=tuple(phi))
+    plain = baselines.make("lpsi_slip")
+    previous, robust, saturated, changed = None, {"K": K, "phi": phi, "offset": None}, [], []
+    for view in _views(name, TREE, steps=150):
+        if previous is None:
+            robust["integral"] = np.zeros((view.batch_size, view.num_followers, 2))
+        torque = law.act(view)
+        expected, previous = _numpy_slip(view, previous, robust=robust)
+        np.testing.assert_allclose(torque, expected, rtol=1e-10, atol=1e-10)
+        saturated.append(np.abs(torque) >= view.robot.torque_max)
+        changed.append(np.abs(torque - plain.act(view)).max())
+    assert 0.001 < np.mean(saturated) < 0.95  # both regimes, and so the anti-windup, exercised
+    assert max(changed) > 0.1  # the outer loop did act
