@@ -90,8 +90,29 @@ class LPsiIO(_LPsiDynamic):
         )  # fmt: skip
 
 
+PAPER_FAST_POLE = 100.0
+"""rad/s: paper B's third-order design, (s + 100)(s² + 2 s + 0.5) = s³ + 102 s² + 200.5 s + 50."""
+FAST_POLE_STEP = 0.5
+"""The largest fast pole × control step the default design allows (docs/controllers.md)."""
+
+
+def rate_matched_gains(control_dt: float) -> tuple[float, float, float]:
+    """(k_p, k_v, k_i) of paper B's characteristic polynomial (s + a)(s² + 2 s + 0.5) with its
+    fast pole a = min(100, 0.5 / control_dt) rad/s: paper B's own gains (50, 200.5, 102) at
+    control rates of 200 Hz and above, a slower fast pole below. Under a zero-order hold the
+    paper's gains leave the sampled loop UNSTABLE above a 19.6 ms control step (a triple
+    integrator's discrete closed loop; docs/controllers.md, "lpsi_slip at 50 Hz")."""
+    if not control_dt > 0:
+        raise ValueError(f"lpsi_slip: control_dt = {control_dt!r} is outside (0, inf)")
+    a = min(PAPER_FAST_POLE, FAST_POLE_STEP / control_dt)
+    return 0.5 * a, 2.0 * a + 0.5, a + 2.0
+
+
 class LPsiSlip(_LPsiDynamic):
-    """Slip-sensitive third-order l-ψ law on the slip model (paper B example 4)."""
+    """Slip-sensitive third-order l-ψ law on the slip model (paper B example 4).
+
+    ``gains`` = (k_p, k_v, k_i); None (the default) takes :func:`rate_matched_gains` of the
+    control step: paper B's own gains at 200 Hz and above (its 1 kHz experiments unchanged)."""
 
     name = "lpsi_slip"
     description = "l-psi input-output linearisation, third order, slip model with known mu"
@@ -101,14 +122,18 @@ class LPsiSlip(_LPsiDynamic):
 
     def __init__(
         self,
-        gains: tuple[float, float, float] = (50.0, 200.5, 102.0),
+        gains: tuple[float, float, float] | None = None,
         traction_damping: float = 0.05,
         min_distance: float = 0.2,
     ) -> None:
         super().__init__(min_distance)
-        kp, kv, ki = gains
-        _check_positive("lpsi_slip", kp=kp, kv=kv, ki=ki, traction_damping=traction_damping)
-        self.gains = (kp, kv, ki)
+        _check_positive(self.name, traction_damping=traction_damping)
+        if gains is not None:
+            kp, kv, ki = gains
+            _check_positive(self.name, kp=kp, kv=kv, ki=ki)
+            gains = (float(kp), float(kv), float(ki))
+        self._given_gains = gains
+        self.gains = gains  # None until the control step is known (rate_matched_gains)
         self.traction_damping = traction_damping
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self._rows: tuple | None = None  # (robot, traction, their parameter arrays)
@@ -138,6 +163,8 @@ class LPsiSlip(_LPsiDynamic):
         first step; the numpy form is the reference in tests/test_lpsi_compiled.py)."""
         if self._previous is None or self._previous[0].shape != view.look_ahead.shape:
             self.reset(view)
+        if self._given_gains is None:
+            self.gains = rate_matched_gains(view.control_dt)
         if (
             self._rows is None
             or self._rows[0] is not view.robot
@@ -164,7 +191,7 @@ class LPsiSlipEstimated(LPsiSlip):
 
     def __init__(
         self,
-        gains: tuple[float, float, float] = (50.0, 200.5, 102.0),
+        gains: tuple[float, float, float] | None = None,
         traction_damping: float = 0.05,
         min_distance: float = 0.2,
         sensors: estimation.Sensors | dict | None = None,
@@ -196,7 +223,7 @@ class LPsiSlipRobust(LPsiSlipEstimated):
 
     def __init__(
         self,
-        gains: tuple[float, float, float] = (50.0, 200.5, 102.0),
+        gains: tuple[float, float, float] | None = None,
         switching_gain: tuple[float, float] = (20.0, 20.0),
         boundary_layer: tuple[float, float] = (1.0, 1.0),
         estimated: bool = False,

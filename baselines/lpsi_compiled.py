@@ -128,7 +128,8 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
     λ_i²) with λ = damping × g(0), NaN → 0, clipped to ±τ_max.
 
     ``switching`` = (K_l, K_ψ, φ_l, φ_ψ): the integral sliding-mode outer loop
-    (docs/sliding_mode.md) adds −K sat(σ/φ) to ν, σ = z̈ + k_i ż + k_v e + k_p ∫e dt minus its
+    (docs/sliding_mode.md) adds −K sat(σ/φ) to ν, σ = z̈ + k_i ż + k_v e + k_p ∫e dt (z̈ from the
+    measured accelerations) minus its
     value at the first step, with ``sliding`` (B, F, 5) its state (∫e, the two offsets, a
     started flag), updated in place; K = 0 switches it off (the plain law). Where a torque
     saturates, σ restarts from zero at the next step (anti-windup)."""
@@ -170,8 +171,15 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
             raw_l = raw_b = 0.0
             if switching[0] > 0.0 or switching[1] > 0.0:
                 st = sliding[b, f]
-                raw_l = z_ddot_l + ki * z_dot_l + kv * e_l + kp * st[0]
-                raw_b = z_ddot_b + ki * z_dot_b + kv * e_b + kp * st[1]
+                # z̈ from the MEASURED accelerations (the IMU), not the model's prediction, so
+                # that σ sees the model's error too
+                mx = m[LOOK_AHEAD_ACCELERATION] - motion[b, k, LOOK_AHEAD_ACCELERATION]
+                my = m[LOOK_AHEAD_ACCELERATION + 1] - motion[b, k, LOOK_AHEAD_ACCELERATION + 1]
+                seen_l = j00 * mx + j01 * my + (vx * vx + vy * vy - l_dot**2) / l
+                seen_b = j10 * mx + j11 * my - 2 * l_dot * beta_dot / l
+                seen_b -= motion[b, k, TURN_ACCELERATION]
+                raw_l = seen_l + ki * z_dot_l + kv * e_l + kp * st[0]
+                raw_b = seen_b + ki * z_dot_b + kv * e_b + kp * st[1]
                 if st[4] == 0.0:  # σ(0) = 0: no reaching phase
                     st[2], st[3], st[4] = raw_l, raw_b, 1.0
                 nu_l -= switching[0] * min(max((raw_l - st[2]) / switching[2], -1.0), 1.0)

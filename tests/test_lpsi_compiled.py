@@ -68,8 +68,11 @@ def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_di
     z_ddot[..., 1] -= _parents(view, view.turn_acceleration)
     e = _errors(view)
     nu = -ki * z_ddot - kv * z_dot - kp * e
-    if robust is not None:
-        raw = z_ddot + ki * z_dot + kv * e + kp * robust["integral"]
+    if robust is not None:  # σ from the measured accelerations
+        seen = view.look_ahead_acceleration[:, 1:] - _parents(view, view.look_ahead_acceleration)
+        seen_ddot = relative.second(rel, rho_dot, seen)
+        seen_ddot[..., 1] -= _parents(view, view.turn_acceleration)
+        raw = seen_ddot + ki * z_dot + kv * e + kp * robust["integral"]
         if robust["offset"] is None:
             robust["offset"] = raw.copy()
         nu -= robust["K"] * np.clip((raw - robust["offset"]) / robust["phi"], -1.0, 1.0)

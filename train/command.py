@@ -10,6 +10,13 @@ from pathlib import Path
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    if args.paper == "beyond":
+        from baselines.reproduction import beyond
+
+        rows = beyond.reproduce(Path(args.out), episodes=args.episodes)
+        print(beyond.table(rows))
+        print(f"wrote {Path(args.out) / 'beyond.md'}, beyond.json and 3 figures")
+        return 0
     from baselines.reproduction import runner
 
     papers = list(runner.PAPERS) if args.paper == "all" else [args.paper]
@@ -50,6 +57,7 @@ render a run to a video, train RL followers and evaluate policies on held-out ep
 
 EPILOG = """examples:
   formation reproduce paper-b             paper B's experiments -> results/
+  formation reproduce beyond --out results/beyond   estimated slip, robust loop, mismatch
   formation evaluate --policies lpsi_io,lpsi_kinematic --episodes 16
   formation render paper_b_mu07 --policy lpsi_io --out b2.mp4 --seconds 10
   formation train --timesteps 200000 --out runs/ppo
@@ -79,8 +87,12 @@ def _build() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser
         "B (l-psi control with wheel slip), check them against the reproduction criteria "
         "(docs/reproduction.md) and write results.json, results.md and the figures.",
     )  # fmt: skip
-    rep.add_argument("paper", nargs="?", default="paper-b", choices=["paper-a", "paper-b", "all"],
-                     help="which paper's experiments")  # fmt: skip
+    rep.add_argument("paper", nargs="?", default="paper-b",
+                     choices=["paper-a", "paper-b", "all", "beyond"],
+                     help="which paper's experiments; beyond: paper B's future work "
+                     "(estimated slip, robust outer loop, mismatch; docs/beyond.md)")  # fmt: skip
+    rep.add_argument("--episodes", type=int, default=128,
+                     help="held-out episodes per policy (beyond only)")  # fmt: skip
     rep.add_argument("--out", default="results", help="output folder")
     rep.add_argument("--jobs", type=int, default=None, help="worker processes (default: the cores)")
     rep.set_defaults(func=_reproduce)
