@@ -8,7 +8,9 @@ A saved model ``NAME.zip`` (Stable-Baselines3) travels with two sidecar files wr
 :func:`save`: ``NAME.policy.json`` (the algorithm and the environment options it was trained
 with) and ``NAME.normalization.npz`` (its ``VecNormalize`` observation statistics, if any).
 :func:`load` also takes a plain SB3 zip trained elsewhere (see :mod:`agents.model_files`), and
-checks every file against the others before it returns.
+checks every file against the others before it returns. A follower exported from Ray RLlib
+(``NAME.npz``, a plain MLP: :mod:`agents.exported`) loads the same way, as does a run folder
+that holds one as ``policy.npz`` (``formation train --backend rllib`` writes it).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from agents.policy import LearnedPolicy, Normalization
 from baselines.base import Policy
 
 ALGORITHMS = ("ppo", "sac", "td3")
+EXPORTED_NAME = "policy.npz"
+"""The exported follower a run folder holds (``formation train --backend rllib``)."""
 
 
 def algorithm_class(name: str) -> Any:
@@ -74,6 +78,10 @@ def load(
     statistics (default: :func:`agents.model_files.find_vecnormalize` — beside the zip or in
     the folders rl_zoo3 writes it to; a warning says when none is found)."""
     path = Path(path)
+    if path.is_dir() and (path / EXPORTED_NAME).is_file():
+        path = path / EXPORTED_NAME
+    if path.suffix == ".npz":
+        return _load_exported(path, deterministic, options, normalization)
     if path.suffix != ".zip":
         path = path.with_suffix(".zip")
     if not path.exists():
@@ -115,10 +123,40 @@ def load(
         raise ModelFileError(path, f"{error}{hint}") from None
 
 
+def _load_exported(
+    path: Path, deterministic: bool, options: dict[str, Any] | None, normalization: Any
+) -> LearnedPolicy:
+    """An exported MLP (``NAME.npz`` + ``NAME.policy.json``; :mod:`agents.exported`)."""
+    from agents.exported import EXPORTED_ALGORITHMS, MLPModel
+
+    if options is not None or normalization is not None:
+        raise ValueError(
+            f"agents.load: {path.name} records its options; drop options=/normalization="
+        )
+    if not path.exists():
+        raise FileNotFoundError(f"no exported model at {path}")
+    info, stats = sidecars(path)
+    if not info.exists():
+        raise ModelFileError(info, f"is missing: an exported {path.name} needs its sidecar")
+    metadata = model_files.read_metadata(info)
+    if metadata["algo"] not in EXPORTED_ALGORITHMS:
+        raise ModelFileError(
+            info, f"says algo {metadata['algo']!r}; an exported MLP is one of {EXPORTED_ALGORITHMS}"
+        )
+    model = MLPModel.load(path)
+    statistics = model_files.read_normalization(stats) if stats.exists() else None
+    if statistics is not None:
+        model_files.check_normalization(stats, statistics, int(model.observation_space.shape[0]))
+    try:
+        return LearnedPolicy(model, metadata, statistics, deterministic)
+    except ValueError as error:
+        raise ModelFileError(path, str(error)) from None
+
+
 def resolve(name: str) -> Policy:
-    """A follower policy by baseline name, or a saved model by its path (ends in .zip, or
-    names a folder)."""
-    if name.endswith(".zip") or "/" in name or "\\" in name:
+    """A follower policy by baseline name, or a saved model by its path (ends in .zip or
+    .npz, or names a folder)."""
+    if name.endswith((".zip", ".npz")) or "/" in name or "\\" in name:
         return load(name)
     import baselines
 

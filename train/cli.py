@@ -12,11 +12,14 @@ def add_parsers(sub) -> None:
 
     d = TrainConfig()
     t = sub.add_parser(
-        "train", help="train RL followers with Stable-Baselines3",
+        "train", help="train RL followers with Stable-Baselines3 or Ray RLlib",
         description="Train follower policies (parameter sharing: one network for every "
         "follower) with Stable-Baselines3 on the batched VecEnv; keeps the best checkpoint on "
         "held-out episodes and writes the learning curve (docs/training.md). Options left out "
-        "take TrainConfig's defaults (train/config.py), or the --config file's values.",
+        "take TrainConfig's defaults (train/config.py), or the --config file's values. "
+        "--backend rllib trains PPO on Ray RLlib instead (IPPO, or MAPPO with "
+        "--centralised-critic), its defaults RLlibConfig's (train/rllib/config.py); "
+        "docs/distributed.md.",
     )  # fmt: skip
     t.add_argument("--algo", choices=["ppo", "sac", "td3"], default=None,
                    help=f"the algorithm (default: {d.algo})")  # fmt: skip
@@ -42,7 +45,19 @@ def add_parsers(sub) -> None:
         help="YAML/JSON TrainConfig (train/config.py); flags given override it",
     )
     t.add_argument("--residual", default=None, help="learn a residual on this baseline")
-    t.add_argument("--resume", action="store_true", help="continue OUT/final_model.zip")
+    t.add_argument("--resume", action="store_true",
+                   help="continue OUT/final_model.zip (rllib: OUT/checkpoint)")  # fmt: skip
+    t.add_argument("--backend", choices=["sb3", "rllib"], default="sb3",
+                   help="the training engine: Stable-Baselines3, or Ray RLlib's PPO "
+                   "(docs/distributed.md; the rllib extra)")  # fmt: skip
+    t.add_argument("--centralised-critic", action="store_true", dest="centralised_critic",
+                   help="rllib: MAPPO, a critic that reads the formation's state")  # fmt: skip
+    t.add_argument("--env-runners", type=int, default=None, dest="env_runners",
+                   help="rllib: remote env runners, each stepping --num-formations "
+                   "formations in one simulator (default: 0, the driver samples)")  # fmt: skip
+    t.add_argument("--address", default=None,
+                   help="rllib: join this Ray cluster (e.g. auto); default: start Ray "
+                   "here")  # fmt: skip
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_train)
 
@@ -89,7 +104,51 @@ def add_parsers(sub) -> None:
     p.set_defaults(func=_plot)
 
 
+def _train_rllib(args: argparse.Namespace) -> int:
+    if args.algo not in (None, "ppo"):
+        raise ValueError(f"--backend rllib trains PPO only; got --algo {args.algo}")
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise ValueError(
+            '--backend rllib needs Ray RLlib: pip install -e ".[rllib]" (docs/distributed.md)'
+        ) from None
+    from train.rllib.config import RLlibConfig
+    from train.rllib.run import train_rllib
+
+    flags = {
+        "scenario": args.scenario,
+        "timesteps": args.timesteps,
+        "num_formations": args.num_formations,
+        "env_runners": args.env_runners,
+        "seed": args.seed,
+        "out": args.out,
+        "address": args.address,
+        "centralised_critic": True if args.centralised_critic else None,
+    }
+    data = {}
+    if args.config:
+        import yaml
+
+        data = yaml.safe_load(Path(args.config).read_text()) or {}
+    config = RLlibConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
+    if args.residual:
+        config.env = {**config.env, "residual": args.residual}
+    summary = train_rllib(config, resume=args.resume)
+    print(json.dumps(summary, indent=2))
+    print(f"wrote {config.out}/checkpoint, policy.npz (formation evaluate --policies "
+          f"lpsi_io,{config.out}), progress.jsonl, summary.json")  # fmt: skip
+    return 0
+
+
 def _train(args: argparse.Namespace) -> int:
+    if args.backend == "rllib":
+        return _train_rllib(args)
+    given = {"--centralised-critic": args.centralised_critic, "--env-runners": args.env_runners,
+             "--address": args.address}  # fmt: skip
+    rllib_only = [flag for flag, value in given.items() if value not in (None, False)]
+    if rllib_only:
+        raise ValueError(f"{', '.join(rllib_only)}: only with --backend rllib")
     from train.config import TrainConfig
     from train.run import train
 
