@@ -27,11 +27,18 @@ from gymnasium import spaces
 from formation_env.episode import OBSERVATION_LIMIT, EnvConfig, FormationEpisodes, resolve
 from formation_env.scenario import Scenario
 
+# Gymnasium 1.0 has one autoreset mode, NEXT_STEP, and no name for it (1.1 added the choice).
+AUTORESET = (
+    {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
+    if hasattr(gym.vector, "AutoresetMode")
+    else {}
+)
+
 
 class FormationSlotVectorEnv(gym.vector.VectorEnv):
     """See the module docstring; built by :func:`make_slot_vector_env`."""
 
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"render_modes": [], **AUTORESET}
 
     def __init__(
         self,

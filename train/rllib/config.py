@@ -97,6 +97,9 @@ VF_CLIP = 1e4
 """PPO's value-loss clip: effectively none (RLlib's default, 10, caps the loss of the returns
 a broken formation's termination penalty gives, so the critic would not learn them)."""
 
+RUNNER_CPUS = 1
+"""CPUs Ray reserves for each remote env runner; its simulator uses as many threads."""
+
 SAMPLE_TIMEOUT_S = 600.0
 """How long the driver waits for a runner's samples (RLlib's 60 s default returns empty
 iterations while a runner on a busy 2-core machine is still loading its compiled kernels)."""
@@ -128,8 +131,15 @@ def slot_env(env_config: dict[str, Any]) -> Any:
 def make_env(env_config: dict[str, Any]) -> Any:
     """RLlib's env creator (called on every runner with ``num_envs`` added): the slot
     VectorEnv, its rewards multiplied by ``reward_scale``."""
+    import numba
+    import torch
     from gymnasium.wrappers.vector import TransformReward
 
+    # A runner evaluates one small MLP per step; torch's intra-op threads would contend with
+    # the simulator (and each other runner) for the cores, and cost more than they save.
+    torch.set_num_threads(1)
+    if getattr(env_config, "worker_index", 0) > 0:  # a remote runner: the CPU Ray gave it
+        numba.set_num_threads(min(numba.config.NUMBA_NUM_THREADS, RUNNER_CPUS))
     scale = float(env_config.get("reward_scale", 1.0))
     env = slot_env(env_config)
     return env if scale == 1.0 else TransformReward(env, lambda rewards: rewards * scale)
@@ -178,10 +188,15 @@ def ppo_config(config: RLlibConfig) -> Any:
     register_env(ENV_NAME, make_env)  # in Ray's registry: every runner of the cluster reads it
     return (
         PPOConfig()
-        .environment(env=ENV_NAME, env_config=env_config)
+        # the slot env clips its actions to its [-1, 1] box itself: RLlib's per-slot
+        # unsquash/clip pass (a Python call per slot and step) would only repeat it
+        .environment(
+            env=ENV_NAME, env_config=env_config, normalize_actions=False, clip_actions=False
+        )
         .env_runners(
             num_env_runners=config.env_runners,
             num_envs_per_env_runner=slots,
+            num_cpus_per_env_runner=RUNNER_CPUS,
             gym_env_vectorize_mode="vector_entry_point",
             rollout_fragment_length=config.rollout_fragment_length,
             sample_timeout_s=SAMPLE_TIMEOUT_S,

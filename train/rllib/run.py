@@ -49,6 +49,9 @@ def start_ray(address: str | None, env_runners: int) -> bool:
     if address is not None:
         ray.init(address=address)
     else:
+        # Ray nices its workers (15) by default; here the env runners ARE the work, and on a
+        # shared machine a niced runner samples at a fraction of the driver's rate.
+        os.environ.setdefault("RAY_worker_niceness", "0")
         cpus = max(os.cpu_count() or 1, env_runners + 1)
         ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
     return True
