@@ -84,13 +84,16 @@ def test_the_exported_actor_is_the_modules_mean():
 
 
 def test_train_checkpoint_resume_and_export_mappo(tmp_path):
-    config = RLlibConfig(**TINY, timesteps=200, centralised_critic=True, out=str(tmp_path))
+    # episodes of 0.3 s end within the run, so that episode metrics are recorded
+    env = {"action_type": "unicycle", "slip_signals": True, "episode_length": 0.3}
+    config = RLlibConfig(**TINY, timesteps=200, centralised_critic=True, out=str(tmp_path), env=env)
     summary = train_rllib(config)
     assert (tmp_path / "checkpoint").is_dir()
     assert summary["timesteps"] >= 200 and summary["iterations"] >= 4  # 64 slot steps each
     lines = [json.loads(line) for line in (tmp_path / "progress.jsonl").read_text().splitlines()]
     assert [line["iteration"] for line in lines] == list(range(1, len(lines) + 1))
     assert all(np.isfinite(line["vf_loss"]) for line in lines)
+    assert any(line["episode_return_mean"] is not None for line in lines)
     assert json.loads((tmp_path / "evaluations.json").read_text())[-1]["timesteps"] == 256
     sidecar = json.loads((tmp_path / "policy.policy.json").read_text())
     assert sidecar["algo"] == "rllib_ppo" and sidecar["centralised_critic"] is True

@@ -11,6 +11,8 @@ per iteration), ``tb/`` (TensorBoard, when installed), ``policy.npz`` + ``policy
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import os
 import time
 from pathlib import Path
@@ -21,7 +23,7 @@ from train.rllib.config import RLlibConfig, ppo_config
 PROGRESS_KEYS = {
     "episode_return_mean": ("env_runners", "episode_return_mean"),
     "episode_len_mean": ("env_runners", "episode_len_mean"),
-    "sample_seconds": ("env_runners", "sample"),
+    "iteration_seconds": ("time_this_iter_s",),
     "vf_explained_var": ("learners", "default_policy", "vf_explained_var"),
     "policy_loss": ("learners", "default_policy", "policy_loss"),
     "vf_loss": ("learners", "default_policy", "vf_loss"),
@@ -32,11 +34,14 @@ LIFETIME = ("env_runners", "num_env_steps_sampled_lifetime")
 
 
 def _get(result: dict[str, Any], keys: tuple[str, ...]) -> float | None:
+    """A finite number of RLlib's nested result dict (numpy scalars too), else None."""
     for key in keys:
         if not isinstance(result, dict) or key not in result:
             return None
         result = result[key]
-    return float(result) if isinstance(result, int | float) else None
+    if isinstance(result, bool) or not isinstance(result, numbers.Real):
+        return None
+    return float(result) if math.isfinite(result) else None
 
 
 def start_ray(address: str | None, env_runners: int) -> bool:
@@ -162,7 +167,7 @@ def train_rllib(config: RLlibConfig, resume: bool = False) -> dict[str, Any]:
         # RLlib's lifetime count of sampled steps (the runners' sum, whatever their number),
         # as it stands after a restore: every iteration adds its increase
         sampled = algo.metrics.peek(LIFETIME, default=0)
-        iteration, sample_seconds, start = 0, 0.0, time.perf_counter()
+        iteration, start = 0, time.perf_counter()
         while timesteps < config.timesteps:
             result = algo.train()
             iteration += 1
@@ -171,7 +176,6 @@ def train_rllib(config: RLlibConfig, resume: bool = False) -> dict[str, Any]:
             sampled = lifetime
             record = {"timesteps": timesteps, "iteration": int(result["training_iteration"])}
             record |= {name: _get(result, keys) for name, keys in PROGRESS_KEYS.items()}
-            sample_seconds += record["sample_seconds"] or 0.0
             log.write(record)
             if config.checkpoint_every and iteration % config.checkpoint_every == 0:
                 algo.save_to_path(str(checkpoint.resolve()))
@@ -197,7 +201,6 @@ def train_rllib(config: RLlibConfig, resume: bool = False) -> dict[str, Any]:
         "iterations": iteration,
         "wall_seconds": wall,
         "env_steps_per_second": trained / wall if wall > 0 else None,
-        "sampling_env_steps_per_second": trained / sample_seconds if sample_seconds else None,
         "env_runners": config.env_runners,
         "formations_per_runner": config.num_formations,
         "centralised_critic": config.centralised_critic,
