@@ -2,6 +2,7 @@
 extra), its checkpoint, resume, and the exported follower that agents.load scores."""
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -126,6 +127,12 @@ def test_cli_refuses_what_rllib_cannot_do(tmp_path, capsys):
     assert "--centralised-critic: only with --backend rllib" in capsys.readouterr().err
     with pytest.raises(FileNotFoundError, match="no .*checkpoint to continue from"):
         train_rllib(RLlibConfig(out=str(tmp_path / "none")), resume=True)
+
+
+def test_cli_says_how_to_install_ray_when_it_is_missing(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray now raises ImportError
+    assert main(["train", "--backend", "rllib", "--out", str(tmp_path)]) == 1
+    assert 'needs Ray RLlib: pip install -e ".[rllib]"' in capsys.readouterr().err
 
 
 def test_config_errors_name_the_field():
