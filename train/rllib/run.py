@@ -58,7 +58,9 @@ def start_ray(address: str | None, env_runners: int) -> bool:
         # shared machine a niced runner samples at a fraction of the driver's rate.
         os.environ.setdefault("RAY_worker_niceness", "0")
         cpus = max(os.cpu_count() or 1, env_runners + 1)
-        ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False)
+        # "local": a new Ray here, even where `ray start` left a cluster that a bare
+        # ray.init() would join (and refuse num_cpus for)
+        ray.init(address="local", num_cpus=cpus, include_dashboard=False, log_to_driver=False)
     return True
 
 
