@@ -120,6 +120,21 @@ def test_train_checkpoint_resume_and_export_mappo(tmp_path):
     assert not np.array_equal(np.load(tmp_path / "policy.npz")["weight_0"], exported)
 
 
+def test_rllibs_own_pettingzoo_wrapper_steps_and_renders_the_parallel_env():
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    import formation_env
+
+    env = ParallelPettingZooEnv(formation_env.parallel_env("random", render_mode="rgb_array"))
+    observations, _ = env.reset(seed=0)
+    assert set(observations) == {"follower_0", "follower_1"}
+    observations, rewards, terminated, truncated, infos = env.step(env.action_space.sample())
+    assert set(rewards) == {"follower_0", "follower_1"} and terminated["__all__"] is False
+    assert all(np.isfinite(r) for r in rewards.values())
+    frame = env.render()  # the wrapper passes render_mode positionally
+    assert frame.ndim == 3 and frame.shape[-1] == 3
+
+
 def test_cli_refuses_what_rllib_cannot_do(tmp_path, capsys):
     assert main(["train", "--backend", "rllib", "--algo", "sac", "--out", str(tmp_path)]) == 1
     assert "--backend rllib trains PPO only" in capsys.readouterr().err
