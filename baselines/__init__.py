@@ -16,6 +16,7 @@ from baselines.base import Policy
 _REGISTRY: dict[str, tuple[str, str]] = {
     "leader_io": ("baselines.leader", "LeaderIO"),
     "leader_slip": ("baselines.leader", "LeaderSlip"),
+    "leader_speed_governor": ("baselines.speed_governor", "LeaderSpeedGovernor"),
     "kanayama": ("baselines.kanayama", "Kanayama"),
     "lpsi_kinematic": ("baselines.lpsi", "LPsiKinematic"),
     "lpsi_io": ("baselines.lpsi", "LPsiIO"),

@@ -8,7 +8,7 @@ import baselines
 from baselines.rollout import rollout
 from formation_env import get_scenario
 
-LEADERS = ("kanayama", "leader_io", "leader_slip")
+LEADERS = ("kanayama", "leader_io", "leader_slip", "leader_speed_governor")
 FOLLOWERS = (
     "lpsi_kinematic", "lpsi_io", "lpsi_slip", "lpsi_slip_estimated", "lpsi_slip_robust", "itvsmc",
     "smc",

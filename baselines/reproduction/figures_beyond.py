@@ -30,16 +30,17 @@ def sampled_radius(gains: tuple[float, float, float], control_dt: float) -> floa
     return float(np.abs(np.linalg.eigvals(closed)).max())
 
 
-def diagnosis(out_dir: Path, episode: int = 17, seed: int = 20000) -> Path:
+def diagnosis(out_dir: Path, episode: int = 17, seed: int = 20000, episodes: int = 128) -> Path:
     """beyond_lpsi_slip_rate.png: the sampled loop's spectral radius against the control step,
-    and one held-out episode that paper B's gains break at 50 Hz (torques, d_P)."""
+    and one held-out episode that paper B's gains break at 50 Hz (torques, d_P): episode
+    ``episode`` of ``episodes`` drawn with ``seed``, as ``formation evaluate`` draws them."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     steps = np.geomspace(1e-3, 4e-2, 60)
     paper = [sampled_radius(PAPER_GAINS, t) for t in steps]
-    axes[0].plot(steps * 1e3, paper, label="paper B's gains")
+    axes[0].plot(steps * 1e3, paper, color="tab:red", label="paper B's gains")
     axes[0].plot(steps * 1e3, [sampled_radius(rate_matched_gains(t), t) for t in steps],
-                 label="rate-matched (default)")  # fmt: skip
+                 color="tab:blue", label="rate-matched (default)")  # fmt: skip
     axes[0].axhline(1.0, color="k", lw=0.8, ls="--")
     axes[0].axvline(20.0, color="0.6", lw=0.8)
     axes[0].set(xscale="log", xlabel="control step (ms)", ylabel="spectral radius",
@@ -54,7 +55,7 @@ def diagnosis(out_dir: Path, episode: int = 17, seed: int = 20000) -> Path:
             torques.append(np.array(view.last_action[episode, 1:]))
 
         run = rollout(scenario, baselines.make(scenario.leader_policy, scenario=scenario),
-                      baselines.make("lpsi_slip", gains=gains), batch_size=episode + 1,
+                      baselines.make("lpsi_slip", gains=gains), batch_size=episodes,
                       seed=seed, hook=hook)  # fmt: skip
         tau = np.array(torques)
         worst = int(np.argmax(np.abs(tau).max(axis=0).sum(axis=1)))
