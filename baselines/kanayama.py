@@ -27,8 +27,10 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from baselines.base import Policy
+from formation_env.measure import HEADING, POSITION
 from formation_env.observe import FormationView
 from formation_env.paths import Path, PathPool
 from formation_env.paths import make as make_path
@@ -46,32 +48,6 @@ def _finite(owner: str, field: str, value: Any, low: float, high: float = math.i
             f"{owner}.{field} = {value!r} is outside the allowed range [{low}, {high}]"
         )
     return number
-
-
-def tracking_command(
-    pose: np.ndarray, reference: np.ndarray, gains: tuple[float, float, float]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Kanayama's unclipped law.
-
-    Args:
-        pose: (..., 3) robot (x, y, θ) of the axle centre (m, m, rad).
-        reference: (..., 5) (x_r, y_r, θ_r, v_r, ω_r) (m, m, rad, m/s, rad/s).
-        gains: (k_x 1/s, k_y 1/m², k_θ 1/m).
-
-    Returns:
-        (v (...) m/s, ω (...) rad/s, error (..., 3) = (e_x, e_y, e_θ) in the robot frame).
-    """
-    k_x, k_y, k_theta = gains
-    x, y, theta = pose[..., 0], pose[..., 1], pose[..., 2]
-    dx, dy = reference[..., 0] - x, reference[..., 1] - y
-    cos_t, sin_t = np.cos(theta), np.sin(theta)
-    e_x = cos_t * dx + sin_t * dy
-    e_y = -sin_t * dx + cos_t * dy
-    e_theta = math.pi - np.mod(math.pi - (reference[..., 2] - theta), _TWO_PI)
-    v_r, w_r = reference[..., 3], reference[..., 4]
-    v = v_r * np.cos(e_theta) + k_x * e_x
-    w = w_r + v_r * (k_y * e_y + k_theta * np.sin(e_theta))
-    return v, w, np.stack((e_x, e_y, e_theta), axis=-1)
 
 
 class Kanayama(Policy):
@@ -142,19 +118,42 @@ class Kanayama(Policy):
         """(B, 1, 2) leader command (v m/s, ω rad/s), clipped to the leader bounds."""
         if self.path is None:
             self.reset(view)
-        pool = self.path if isinstance(self.path, PathPool) else PathPool([self.path])
-        ref = pool.reference(view.time, view.path_index)
-        reference = np.stack((ref.x, ref.y, ref.heading, ref.speed, ref.turn_rate), axis=-1)
-        heading = view.heading[:, 0]
-        point = view.position[:, 0]
-        if view.plant != "kinematic":  # the unicycle point is the axle centre P0
-            d = view.robot.com_offset
-            point = point - d * np.stack((np.cos(heading), np.sin(heading)), axis=-1)
-        pose = np.concatenate((point, heading[:, None]), axis=-1)
-        v, w, error = tracking_command(pose, reference, self.gains)
-        self.last_error = error
-        self.last_command = np.stack((v, w), axis=-1)
-        command = np.empty((view.batch_size, 1, 2))
-        command[:, 0, 0] = np.clip(v, self.min_speed, self.max_speed)
-        command[:, 0, 1] = np.clip(w, -self.max_turn_rate, self.max_turn_rate)
+        if not isinstance(self.path, PathPool):  # a Path assigned after construction
+            self.path = PathPool([self.path])
+        reference = self.path.reference_array(view.time, view.path_index)
+        offset = view.robot.com_offset if view.plant != "kinematic" else 0.0
+        batch = view.batch_size
+        self.last_error, self.last_command = np.empty((batch, 3)), np.empty((batch, 2))
+        command = np.empty((batch, 1, 2))
+        bounds = (self.min_speed, self.max_speed, self.max_turn_rate)
+        _tracking_commands(
+            view.motion, reference, self.gains, offset, bounds, self.last_error,
+            self.last_command, command,
+        )  # fmt: skip
         return command
+
+
+@njit(cache=True)
+def _tracking_commands(motion, reference, gains, offset, bounds, error, unclipped, out):
+    """Kanayama's law (the module docstring) for the leader, robot 0 of ``motion`` (B, R,
+    channels), per formation in scalar code, into ``error`` (B, 3), ``unclipped`` (B, 2) and
+    ``out`` (B, 1, 2) = the command clipped to ``bounds`` = (v_min, v_max, ω_max). The controlled point is
+    the axle centre P0 = the measured point − ``offset`` (cos θ, sin θ) (offset d on the
+    dynamic plants, whose measured point is Pc; 0 on the kinematic plant)."""
+    k_x, k_y, k_theta = gains[0], gains[1], gains[2]
+    for b in range(reference.shape[0]):
+        theta = motion[b, 0, HEADING]
+        cos_t, sin_t = math.cos(theta), math.sin(theta)
+        x = motion[b, 0, POSITION] - offset * cos_t
+        y = motion[b, 0, POSITION + 1] - offset * sin_t
+        dx, dy = reference[b, 0] - x, reference[b, 1] - y
+        e_x = cos_t * dx + sin_t * dy
+        e_y = -sin_t * dx + cos_t * dy
+        e_theta = math.pi - ((math.pi - (reference[b, 2] - theta)) % _TWO_PI)
+        v_r, w_r = reference[b, 3], reference[b, 4]
+        v = v_r * math.cos(e_theta) + k_x * e_x
+        w = w_r + v_r * (k_y * e_y + k_theta * math.sin(e_theta))
+        error[b, 0], error[b, 1], error[b, 2] = e_x, e_y, e_theta
+        unclipped[b, 0], unclipped[b, 1] = v, w
+        out[b, 0, 0] = min(max(v, bounds[0]), bounds[1])
+        out[b, 0, 1] = min(max(w, -bounds[2]), bounds[2])

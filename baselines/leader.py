@@ -29,12 +29,19 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from baselines import models
+from baselines import leader_compiled, models
 from baselines.base import Policy, masked_index
-from baselines.relative import dot
 from formation_env import paths
 from formation_env.measure import FORWARD_SPEED, HEADING, LOOK_AHEAD, LOOK_AHEAD_VELOCITY, TURN_RATE
 from formation_env.observe import FormationView
+
+
+def _gain_row(owner: str, field: str, gains: Any, count: int) -> np.ndarray:
+    """``gains`` as a (count,) float array of finite numbers, else ``ValueError`` naming it."""
+    row = np.asarray(gains, dtype=float) if np.ndim(gains) == 1 else None
+    if row is None or row.shape != (count,) or not np.isfinite(row).all():
+        raise ValueError(f"{owner}.{field} = {gains!r} must be {count} finite numbers")
+    return row
 
 
 class _PathFollower(Policy):
@@ -63,23 +70,6 @@ class _PathFollower(Policy):
         else:  # query only the formations being reset (one numpy query per path in use)
             index = masked_index(view.batch_size, mask)
             self.segment[index] = self.path.query(points[index], index=paths[index]).segment
-
-    def _path_frame(self, view: FormationView):
-        """(h1, ḣ1, t̂, n̂, κ, a, ṡ, 1 − κ h1) at the leader's look-ahead point."""
-        if self.segment is None:
-            self.reset(view)
-        point, velocity = view.look_ahead[:, 0], view.look_ahead_velocity[:, 0]
-        self.segment, lateral, heading, curvature = self.path.frame(
-            point, self.segment, view.path_index
-        )
-        tangent, normal = models.unit(heading), models.normal(heading)
-        along = dot(tangent, velocity)
-        shrink = 1.0 - curvature * lateral
-        return lateral, dot(normal, velocity), tangent, normal, curvature, along, shrink
-
-    def _alignment(self, normal: np.ndarray, heading: np.ndarray) -> np.ndarray:
-        """n̂·n = cos(φ − θ_path), floored (decoupling matrix only)."""
-        return np.maximum(dot(normal, models.normal(heading)), self.min_alignment)
 
 
 class LeaderIO(_PathFollower):
@@ -177,53 +167,24 @@ class LeaderSlip(_PathFollower):
     ) -> None:
         super().__init__(path, scenario, min_alignment)
         self.gains, self.speed_gains = gains, speed_gains
+        self._gains = _gain_row(self.name, "gains", gains, 3)  # what the compiled law reads
+        self._speed_gains = _gain_row(self.name, "speed_gains", speed_gains, 2)
         self.traction_damping = traction_damping
+        self._rows: tuple | None = None  # (robot, traction, their rows for the compiled law)
 
     def act(self, view: FormationView) -> np.ndarray:
-        kp, kv, ki = self.gains
-        k0, k1 = self.speed_gains
-        h1, h1_dot, tangent, normal, curvature, along, shrink = self._path_frame(view)
-        heading = view.heading[:, 0]
-        robot = view.robot
-        terms = models.slip_jerk(
-            heading,
-            view.velocity[:, 0],
-            view.turn_rate[:, 0],
-            view.wheel_speeds[:, 0],
-            view.mu[:, 0],
-            robot,
-            view.traction,
+        if self.segment is None:
+            self.reset(view)
+        motion = view.motion
+        self.segment, lateral, path_heading, curvature = self.path.frame(
+            motion[:, 0, LOOK_AHEAD : LOOK_AHEAD + 2], self.segment, view.path_index
         )
-        acc = terms.acceleration
-        arc_rate = along / shrink
-        h1_ddot = dot(normal, acc) - curvature * along * arc_rate
-        along_dot = dot(tangent, acc) + curvature * arc_rate * h1_dot
-        curvature_terms = -curvature * arc_rate * dot(tangent, acc) - curvature * (
-            2 * along * along_dot / shrink + along**2 * curvature * h1_dot / shrink**2
-        )
-        v0 = view.forward_speed[:, 0]
-        wanted_h1 = -ki * h1_ddot - kv * h1_dot - kp * h1
-        wanted_h2 = -k1 * terms.forward_acceleration - k0 * (v0 - view.leader_speed)
-        rhs = np.stack(
-            [
-                wanted_h1 - dot(normal, terms.jerk.drift) - curvature_terms,
-                wanted_h2 - terms.speed_acceleration.drift[:, 0],
-            ],
-            axis=-1,
-        )
-        # Decoupling rows on (Ḟ1, Ḟ2): n̂ᵀQ with n̂·n floored, and (1/M, 1/M).
-        along_body = dot(normal, models.unit(heading)) / robot.mass
-        turning = robot.look_ahead * robot.half_axle / robot.inertia
-        aligned = turning * self._alignment(normal, heading)
-        rows = np.zeros((view.batch_size, 2, 2))
-        rows[:, 0, 0], rows[:, 0, 1] = along_body + aligned, along_body - aligned
-        rows[:, 1, :] = 1.0 / robot.mass
-        torque = models.damped_torques(
-            rows,
-            terms.torque_gain,
-            terms.torque_gain_at_zero_slip,
-            rhs,
-            self.traction_damping,
-        )
-        torque = np.clip(np.nan_to_num(torque), -robot.torque_max, robot.torque_max)
+        if self._rows is None or self._rows[:2] != (view.robot, view.traction):
+            rows = models.model_row(view.robot), models.traction_row(view.traction)
+            self._rows = (view.robot, view.traction, *rows)
+        torque = leader_compiled.slip_torques(
+            motion, lateral, path_heading, curvature, view.leader_speed, self._rows[2],
+            self._rows[3], self._gains, self._speed_gains, self.traction_damping,
+            self.min_alignment,
+        )  # fmt: skip
         return torque[:, None, :]

@@ -138,7 +138,7 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
                 m[HEADING], m[VELOCITY], m[VELOCITY + 1], m[TURN_RATE], m[WHEEL_SPEEDS],
                 m[WHEEL_SPEEDS + 1], m[MU], model, traction,
             )  # fmt: skip
-            acc_x, acc_y, drift_x, drift_y, q1x, q1y, q2x, q2y, g1, g2, z1, z2 = terms
+            acc_x, acc_y, drift_x, drift_y, q1x, q1y, q2x, q2y, g1, g2, z1, z2 = terms[:12]
             rx = m[LOOK_AHEAD] - motion[b, k, LOOK_AHEAD]
             ry = m[LOOK_AHEAD + 1] - motion[b, k, LOOK_AHEAD + 1]
             vx = m[LOOK_AHEAD_VELOCITY] - motion[b, k, LOOK_AHEAD_VELOCITY]

@@ -40,9 +40,10 @@ def _floor(v, v_eps):
 def slip_terms(phi, vx, vy, w, wheel1, wheel2, mu, model, traction):
     """The slip model at one robot's measured state (heading φ, Pc velocity (vx, vy), turn
     rate, wheel speeds, μ), ``model`` = (M, I, Iw, r, b, d, L, τ_max), ``traction`` = (B, C,
-    E, v_eps). Returns (P̈x, P̈y, drift_x, drift_y, q1x, q1y, q2x, q2y, g1, g2, g01, g02): the
-    look-ahead point's acceleration, P⃛ = Q diag(g) τ + drift with Q's columns q1, q2, the
-    torque → Ḟ gains g and their zero-slip values g0."""
+    E, v_eps). Returns (P̈x, P̈y, drift_x, drift_y, q1x, q1y, q2x, q2y, g1, g2, g01, g02, v̇0,
+    speed_drift): the look-ahead point's acceleration, P⃛ = Q diag(g) τ + drift with Q's
+    columns q1, q2, the torque → Ḟ gains g and their zero-slip values g0, the forward
+    acceleration v̇0 and v̈0 = (g1 τ1 + g2 τ2)/M + speed_drift."""
     mass, inertia, wheel_inertia, r, b, d, look = (model[0], model[1], model[2], model[3],
                                                   model[4], model[5], model[6])  # fmt: skip
     stiffness, shape, curvature, v_eps = traction[0], traction[1], traction[2], traction[3]
@@ -90,5 +91,7 @@ def slip_terms(phi, vx, vy, w, wheel1, wheel2, mu, model, traction):
     rest_u = -(w * force3) / mass - 3 * look * w * turn_acc
     drift_x = q1x * rate1 + q2x * rate2 + rest_n * nx + rest_u * ux
     drift_y = q1y * rate1 + q2y * rate2 + rest_n * ny + rest_u * uy
+    # v̈0 = (Ḟ1 + Ḟ2)/M + φ̈ v_lat,c + φ̇ v̇_lat,c
+    speed_drift = (rate1 + rate2) / mass + turn_acc * lateral + w * lateral_dot
     return (acc_x, acc_y, drift_x, drift_y, q1x, q1y, q2x, q2y, g1, g2, zero * per1,
-            zero * per2)  # fmt: skip
+            zero * per2, v0_dot, speed_drift)  # fmt: skip

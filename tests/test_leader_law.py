@@ -3,12 +3,15 @@ arrays, 2x2 solves and the paths' numpy queries (the reference implementation)."
 
 import numpy as np
 import pytest
+from numpy_laws import numpy_kanayama, numpy_leader_slip
 
 import baselines
 from baselines import models
 from baselines.relative import dot
 from formation_env import BatchSim, get_scenario
 from formation_env.observe import formation_view
+from formation_env.presets import OUT_OF_FAMILY_PATHS
+from formation_env.scenario import Randomization
 
 
 def _numpy_leader_io(policy, view, segment):
@@ -80,3 +83,68 @@ def test_partial_reset_requeries_only_the_reset_formations():
     fresh = leader.path.query(view.look_ahead[:, 0], index=view.path_index).segment
     np.testing.assert_array_equal(leader.segment[mask], fresh[mask])
     assert (leader.segment[~mask] == 7).all()
+
+
+def _perturbed_leader_run(name, changes, law, steps, seed):
+    """Views along a closed-loop run of the leader ``law`` from perturbed starts: off the
+    path, turned, and half of the leaders just before the L corner (the segment switch)."""
+    scenario = get_scenario(name).replace(**changes)
+    sim = BatchSim(scenario, batch_size=16, seed=seed, action_types=None)
+    rng = np.random.default_rng(seed)
+    sim.state[..., :2] += rng.normal(0, 1.0, (16, sim.num_robots, 2))
+    sim.state[..., 2] += rng.normal(0, 0.8, (16, sim.num_robots))
+    sim.state[::2, 0, 0] += rng.uniform(9.0, 10.5, 8)  # near x = 10, where L switches
+    leader = baselines.make(law, scenario=scenario)
+    leader.reset(formation_view(sim))
+    for _ in range(steps):
+        view = formation_view(sim)
+        yield leader, view
+        full = np.zeros((16, sim.num_robots, 2))
+        full[:, :1] = leader.act(view)
+        sim.step(full)
+
+
+@pytest.mark.parametrize("name", ["paper_b_mu03", "paper_b_mu07"])
+def test_leader_slip_equals_the_numpy_law(name):
+    saturated, switched = [], np.zeros(16, dtype=bool)
+    start = None
+    for leader, view in _perturbed_leader_run(name, {}, "leader_slip", 200, seed=3):
+        if start is None:
+            start = leader.segment.copy()
+        expected, segment = numpy_leader_slip(leader, view, leader.segment.copy())
+        torque = leader.act(view)[:, 0]
+        np.testing.assert_array_equal(leader.segment, segment)
+        np.testing.assert_allclose(torque, expected, rtol=1e-12, atol=1e-12)
+        saturated.append(np.abs(torque) >= view.robot.torque_max)
+        switched |= leader.segment != start
+    assert 0.01 < np.mean(saturated) < 0.9  # both regimes were exercised
+    assert 0 < switched.sum() < 16  # some leaders took the next segment during the run
+
+
+def test_leader_slip_checks_its_gains():
+    for field, value in (("gains", (1.0, 2.0)), ("speed_gains", (1.0, float("nan")))):
+        with pytest.raises(ValueError, match=field):
+            baselines.make("leader_slip", path="l_shape", **{field: value})
+
+
+SINUSOIDS = tuple(p for p in OUT_OF_FAMILY_PATHS if p["name"] == "sinusoid")
+KANAYAMA_RUNS = [
+    ("paper_a_case1", {}),  # the sinusoid reference, compiled
+    ("paper_a_case2", {"randomization": Randomization(paths=SINUSOIDS)}),  # per formation
+    ("out_of_family", {"plant": "kinematic", "leader_policy": "kanayama"}),  # a mixed family
+    ("paper_b_mu07", {"path": {"name": "sinusoid", "x0": 0.0, "speed_x": 1.0}}),  # Pc − d u
+    ("paper_a_case2", {"path": {"name": "circle", "radius": 6.0}}),  # numpy reference
+]
+
+
+@pytest.mark.parametrize("name, changes", KANAYAMA_RUNS)
+def test_kanayama_equals_the_numpy_law(name, changes):
+    clipped = []
+    for leader, view in _perturbed_leader_run(name, changes, "kanayama", 150, seed=5):
+        expected, error, unclipped = numpy_kanayama(leader, view)
+        command = leader.act(view)
+        np.testing.assert_allclose(command, expected, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(leader.last_error, error, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(leader.last_command, unclipped, rtol=1e-12, atol=1e-12)
+        clipped.append(command[:, 0] != unclipped)
+    assert 0.01 < np.mean(clipped) < 0.99  # both regimes were exercised

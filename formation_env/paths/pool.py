@@ -15,6 +15,7 @@ import numpy as np
 from . import frame as compiled
 from .base import Path, PathQuery, Reference
 from .registry import make
+from .sinusoid import SinusoidPath, reference_row, sinusoid_references
 
 
 class PathPool:
@@ -25,6 +26,9 @@ class PathPool:
             raise ValueError("PathPool needs at least one path")
         self.paths = [make(p) for p in paths]
         self._compiled = None  # built on the first frame() (frame.py)
+        self._sinusoids: np.ndarray | None = None  # reference rows when every path is one
+        if all(isinstance(p, SinusoidPath) for p in self.paths):
+            self._sinusoids = np.stack([reference_row(p) for p in self.paths])
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -83,6 +87,19 @@ class PathPool:
             for name, value in part._asdict().items():
                 fields[name][rows] = value
         return Reference(**fields)
+
+    def reference_array(self, t: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
+        """(B, 5) the reference (x_r, y_r, θ_r, v_r, ω_r) at per-formation times ``t`` (B,), as
+        :meth:`reference`'s fields stacked; one compiled call when every path is a sinusoid."""
+        times = np.asarray(t, dtype=float)
+        if self._sinusoids is None or times.ndim != 1:
+            ref = self.reference(times, index)
+            return np.stack((ref.x, ref.y, ref.heading, ref.speed, ref.turn_rate), axis=-1)
+        if index is None:
+            index = np.zeros(times.size, dtype=np.int64)
+        out = np.empty((times.size, 5))
+        sinusoid_references(times, np.asarray(index, dtype=np.int64), self._sinusoids, out)
+        return out
 
     def frame(
         self, points: np.ndarray, segment: np.ndarray, index: np.ndarray | None = None
