@@ -137,9 +137,10 @@ class Kanayama(Policy):
 def _tracking_commands(motion, reference, gains, offset, bounds, error, unclipped, out):
     """Kanayama's law (the module docstring) for the leader, robot 0 of ``motion`` (B, R,
     channels), per formation in scalar code, into ``error`` (B, 3), ``unclipped`` (B, 2) and
-    ``out`` (B, 1, 2) = the command clipped to ``bounds`` = (v_min, v_max, ω_max). The controlled point is
-    the axle centre P0 = the measured point − ``offset`` (cos θ, sin θ) (offset d on the
-    dynamic plants, whose measured point is Pc; 0 on the kinematic plant)."""
+    ``out`` (B, 1, 2) = the command clipped to ``bounds`` = (v_min, v_max, ω_max). The
+    controlled point is the axle centre P0 = the measured point − ``offset`` (cos θ, sin θ)
+    (offset d on the dynamic plants, whose measured point is Pc; 0 on the kinematic
+    plant)."""
     k_x, k_y, k_theta = gains[0], gains[1], gains[2]
     for b in range(reference.shape[0]):
         theta = motion[b, 0, HEADING]

@@ -72,6 +72,26 @@ class _PathFollower(Policy):
             self.segment[index] = self.path.query(points[index], index=paths[index]).segment
 
 
+    def _gain_row(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def fused_law(self, view: FormationView) -> Any:
+        """This law for the env's fused step (``baselines.fused_step.LeaderLaw``: its
+        constants and this policy's segments, which the step then advances), or None when
+        the path family has no compiled frame or the policy was not reset."""
+        from baselines import fused_step
+
+        frame = self.path.compiled_frame()
+        if frame is None or self.segment is None:
+            return None
+        self.segment = np.array(self.segment, dtype=np.int64)  # writable, C order: the step's
+        rows = models.model_row(view.robot), models.traction_row(view.traction)
+        return fused_step.LeaderLaw(
+            self.fused_kind, frame.arrays, self.segment, view.path_index, view.leader_speed,
+            *rows, self._gain_row(),
+        )  # fmt: skip
+
+
 class LeaderIO(_PathFollower):
     """Path following by input-output linearisation on the no-slip model (slip-unaware)."""
 
@@ -92,6 +112,11 @@ class LeaderIO(_PathFollower):
         super().__init__(path, scenario, min_alignment)
         self.stiffness, self.damping, self.speed_gain = stiffness, damping, speed_gain
         self._model: tuple | None = None  # (robot, its parameters as the law's array)
+
+    fused_kind = 0  # baselines.fused_step.LEADER_IO
+
+    def _gain_row(self) -> np.ndarray:
+        return np.array([self.stiffness, self.damping, self.speed_gain, self.min_alignment])
 
     def act(self, view: FormationView) -> np.ndarray:
         if self.segment is None:
@@ -171,6 +196,12 @@ class LeaderSlip(_PathFollower):
         self._speed_gains = _gain_row(self.name, "speed_gains", speed_gains, 2)
         self.traction_damping = traction_damping
         self._rows: tuple | None = None  # (robot, traction, their rows for the compiled law)
+
+    fused_kind = 1  # baselines.fused_step.LEADER_SLIP
+
+    def _gain_row(self) -> np.ndarray:
+        return np.concatenate([self._gains, self._speed_gains,
+                               [self.traction_damping, self.min_alignment]])  # fmt: skip
 
     def act(self, view: FormationView) -> np.ndarray:
         if self.segment is None:

@@ -18,6 +18,8 @@ tests/test_lpsi_compiled.py.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from baselines import lpsi_compiled, models
@@ -86,6 +88,18 @@ class LPsiIO(_LPsiDynamic):
         return lpsi_compiled.io_torques(
             view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
             self._model[1], float(self.stiffness), float(self.damping), float(self.min_distance),
+        )  # fmt: skip
+
+
+    def fused_law(self, view: FormationView, slots: np.ndarray) -> Any:
+        """This law for the env's fused step, driving the followers ``slots`` (0-based):
+        ``baselines.fused_step.TeammateLaw``."""
+        from baselines import fused_step
+
+        gains = np.array([self.stiffness, self.damping, self.min_distance], dtype=float)
+        return fused_step.TeammateLaw(
+            fused_step.LPSI_IO, np.array(slots, dtype=np.int64), models.model_row(view.robot),
+            gains,
         )  # fmt: skip
 
 

@@ -4,8 +4,8 @@ Usage: python benchmarks/env.py [--repeats 5] [--json]
 
 - parallel_env, slip plant, leader + 2 followers, control 20 ms (20 RK4 substeps): env-steps/s
   (plain env) and the split of the step time (timers around the parts of a second env):
-  physics, scripted leader, observation, reward + termination, rest (PettingZoo dicts, infos,
-  validation);
+  physics, the compiled outcome with the scripted leader's law, the rest of the episodes'
+  step, the PettingZoo face (dicts, infos);
 - gymnasium.make("formation_env/Follower-v0"), slip plant, one learner and a scripted
   `lpsi_io` teammate: steps/s;
 - PettingZoo's own performance_benchmark on the AEC env;
@@ -26,7 +26,8 @@ import numpy as np
 FAST = {"sim": {"physics_dt": 1e-3, "control_dt": 0.02}}
 
 
-PARTS = ("physics", "leader", "observation_reward", "face", "rest")
+PARTS = ("physics", "outcome_and_leader", "rest", "face")
+"""The split of a step (see _split)."""
 
 
 def _parallel_env():
@@ -56,15 +57,19 @@ def _parallel(steps: int) -> float:
 
 def _split(steps: int) -> dict[str, float]:
     """Microseconds per step in each part (timers wrapped around the parts of one env):
-    physics = BatchSim.step (the compiled kernel and its Python wrapper); leader = the scripted
-    leader's law (path frame + law); observation_reward = the measurement (FormationView), the
-    observation vectors, d_P, errors, collisions, reward terms and episode-end flags (one
-    compiled call and its wrapper); face = the PettingZoo face around FormationEpisodes.step
-    (action dict to array, the observation/reward/flag dicts and the infos); rest = action
-    validation and clipping, the command array, glue (and the timers themselves)."""
+    physics = BatchSim.advance (μ update, the compiled kernel and its dispatch, the recorded
+    actions and times); outcome_and_leader = the one compiled call after it
+    (baselines/fused_step.py: the measurement, observations, d_P, errors, collisions, reward
+    terms, episode-end flags and the scripted leader's law for the next step) with its
+    dispatch; rest = the rest of FormationEpisodes.step (the learners' commands in one small
+    compiled call, action checks, output buffers, the FormationView, the info); face = the
+    PettingZoo face around it (action dict to array, the observation/reward/flag dicts, the
+    infos)."""
     env, actions = _parallel_env()
     episodes = env.episodes
-    spent = dict.fromkeys(PARTS[:3], 0.0)
+    if episodes._laws is None:
+        raise RuntimeError("benchmarks/env.py: the env did not take the fused route")
+    spent = dict.fromkeys(("physics", "outcome_and_leader", "episodes"), 0.0)
 
     def timed(part, inner):
         def call(*args, **kwargs):
@@ -75,19 +80,16 @@ def _split(steps: int) -> dict[str, float]:
 
         return call
 
-    episodes.sim.step = timed("physics", episodes.sim.step)
-    episodes.leader.act = timed("leader", episodes.leader.act)
-    inner_step = episodes.step
-    episodes.step = timed("episodes", inner_step)
-    spent["episodes"] = 0.0
-    episodes._observe_and_score = timed("observation_reward", episodes._observe_and_score)
+    episodes.sim.advance = timed("physics", episodes.sim.advance)
+    episodes._scripted_call = timed("outcome_and_leader", episodes._scripted_call)
+    episodes.step = timed("episodes", episodes.step)
     _run(env, actions, 10)
     spent.update(dict.fromkeys(spent, 0.0))
     elapsed = _run(env, actions, steps)
     micro = {part: spent[part] * 1e6 / steps for part in spent}
     inside = micro.pop("episodes")  # FormationEpisodes.step: everything but the face
     micro["face"] = elapsed * 1e6 / steps - inside
-    micro["rest"] = inside - sum(micro[p] for p in PARTS[:3])
+    micro["rest"] = inside - micro["physics"] - micro["outcome_and_leader"]
     return micro
 
 
@@ -155,11 +157,6 @@ def main() -> None:
     micro = {part: statistics.median(s[part] for s in splits) for part in PARTS}
     total = sum(micro.values())
     print(f"parallel_env slip L+2F, 20 ms control: {rate:,.0f} env-steps/s")
-    assembly = micro["observation_reward"] + micro["face"]
-    print(
-        f"  observation + reward/termination + dict and info assembly {assembly:.1f} us vs "
-        f"physics {micro['physics']:.1f} us per step"
-    )
     print(
         "  split of a step (us, share; timers around the parts): "
         + ", ".join(f"{p} {micro[p]:.1f} ({micro[p] / total:.0%})" for p in PARTS)

@@ -8,6 +8,7 @@ StepResult``. The faces turn these into dicts or vectors and decide about auto-r
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
@@ -225,19 +226,18 @@ def follower_infos(info: dict[str, Any], formation: int = 0) -> list[dict[str, A
     bearing = info["bearing_error"][formation].tolist()
     procrustes, time = float(info["procrustes"][formation]), float(info["time"][formation])
     reason = int(info["termination"][formation])
-    keys = [REWARD_PREFIX + name for name in info["reward_terms"].names]
-    out = []
-    for e_l, e_psi, row in zip(distance, bearing, terms):  # noqa: B905 (F each)
-        one = {
-            "procrustes": procrustes,
-            "distance_error": e_l,
-            "bearing_error": e_psi,
-            "termination": reason,
-            "time": time,
-        }
-        one.update(zip(keys, row))  # noqa: B905 (K and K; strict costs)
-        out.append(one)
-    return out
+    keys = _info_keys(tuple(info["reward_terms"].names))
+    return [
+        dict(zip(keys, (procrustes, e_l, e_psi, reason, time, *row)))  # noqa: B905 (sized)
+        for e_l, e_psi, row in zip(distance, bearing, terms)  # noqa: B905 (F each)
+    ]
+
+
+@functools.lru_cache(maxsize=64)
+def _info_keys(reward_names: tuple[str, ...]) -> tuple[str, ...]:
+    """The keys of a per-agent info dict, in order (its reward terms last)."""
+    head = ("procrustes", "distance_error", "bearing_error", "termination", "time")
+    return head + tuple(REWARD_PREFIX + name for name in reward_names)
 
 
 REWARD_PREFIX = "reward_"
@@ -349,7 +349,56 @@ class FormationEpisodes:
         self._limits = outcome.episode_limits(scenario)
         self._max_steps = scenario.max_steps
         self._reward = reward_module.reward_record(self.config.reward, self.config.team_reward)
+        self._setup_scripted_step(batch_size)
         self._built = True
+
+    def _setup_scripted_step(self, batch_size: int) -> None:
+        """The fused route (baselines/fused_step.py): with compiled scripted laws, no compiled
+        hook, no residual baseline and no action delay, the learners' commands, the physics,
+        the outcome and the scripted laws of the next step are one compiled call; its laws'
+        bundles are (re)built at every reset."""
+        self._laws: tuple | None = None  # (LeaderLaw, TeammateLaw) once reset; None: plain
+        scripted = [self.leader] + ([self.teammates] if self.teammates is not None else [])
+        self._fusable = (
+            self._fused is None
+            and self.residual is None
+            and self.config.action_delay == 0
+            and all(hasattr(policy, "fused_law") for policy in scripted)
+        )
+        if not self._fusable:
+            return
+        from baselines import fused_step  # lazy: the core never imports the controllers
+
+        self._fused_step = fused_step
+        self._commands_call = FixedTypes(fused_step.learner_commands)
+        self._scripted_call = FixedTypes(fused_step.score_and_lead)
+        followers = self.scenario.num_followers
+        learning = set(self.learners.tolist())
+        self._teammate_slots = np.array(
+            [j for j in range(followers) if j not in learning], dtype=np.int64
+        )
+        self._next = np.zeros((batch_size, self.scenario.num_robots, 2))  # next commands
+        self._every_row = np.ones(batch_size, dtype=bool)
+
+    def _build_laws(self, mask: np.ndarray | None) -> None:
+        """After a reset: the fused laws' bundles from the policies, and the scripted commands
+        of the reset formations (all when ``mask`` is None or the route just started)."""
+        view = self.view
+        leader = self.leader.fused_law(view)
+        teammates = self._fused_step.NO_TEAMMATE_LAW
+        if self.teammates is not None:
+            teammates = self.teammates.fused_law(view, self._teammate_slots)
+        started = self._laws is not None
+        self._laws = None if leader is None or teammates is None else (leader, teammates)
+        if self._laws is None:
+            return
+        rows = self._every_row if mask is None or not started else np.asarray(mask, dtype=bool)
+        motion, errors = measurement_buffers(self.sim)  # writable, as the step's: one variant
+        measure.measure(self.sim.arrays, motion, errors)  # the view's values
+        self._fused_step.lead(
+            *self._laws, motion, errors, view.parents, view.desired_distance,
+            view.desired_bearing, rows, self._next,
+        )  # fmt: skip
 
     _FIXED = frozenset(
         {"scenario", "config", "batch_size", "learners", "num_followers", "action_type",
@@ -469,6 +518,8 @@ class FormationEpisodes:
         for policy in (self.teammates, self.residual):
             if policy is not None:
                 policy.reset(self.view, mask)
+        if self._fusable:
+            self._build_laws(mask)
         self._fresh[slice(None) if mask is None else np.asarray(mask, dtype=bool)] = True
         index = np.arange(self.batch_size) if mask is None else np.flatnonzero(mask)
         return self._push(self._measure(), reset_index=index)
@@ -513,6 +564,8 @@ class FormationEpisodes:
         """Advance every formation one control step. ``actions`` (B, F, 2) normalised to
         [−1, 1] (finite values beyond are clipped); NaN/inf raise before any state changes,
         naming the agent (``names``: the agents' names, by follower)."""
+        if self._laws is not None:  # the fused route: one compiled call (_setup_scripted_step)
+            return self._fused_step_of(actions, names)
         actions = _clipped(self.check_actions(actions, names))
         full = np.empty((self.batch_size, self.scenario.num_robots, 2))
         full[:, :1] = self.leader.act(self.view)
@@ -537,6 +590,36 @@ class FormationEpisodes:
         self._commands[-1] = commands
         return self._commands[0]
 
+    def _fused_step_of(self, actions: Any, names: list[str] | None) -> StepResult:
+        """:meth:`step` in three compiled calls (``baselines.fused_step``): the learners'
+        commands, the physics, the outcome with the scripted laws of the next step; then the
+        observations (noise, delay) and the info as in the plain route."""
+        raw = real_actions(actions, "the followers")
+        expected = (self.batch_size, self.num_followers, 2)
+        if raw.shape != expected:
+            raise ValueError(f"actions shape {raw.shape} != {expected}")
+        raw = np.array(raw, dtype=float, order="C")  # fresh C floats: the call's fixed type
+        sim, config = self.sim, self.config
+        motion, errors = measurement_buffers(sim)
+        fast = config.observation_noise == 0
+        out = outcome.outputs(self.batch_size, self.num_followers, self._base_size if fast else 0,
+                              len(reward_module.REWARD_TERMS))  # fmt: skip
+        clipped, flags = np.empty(expected), np.empty((2, self.batch_size), dtype=bool)
+        if not self._commands_call(raw, self.learners, self.action_scale, clipped, self._next):
+            self.check_actions(raw, names)  # a learner's non-finite action: named
+            b, r = np.argwhere(~np.isfinite(self._next).all(axis=-1))[0]
+            raise ValueError(
+                f"non-finite command of the scripted {'leader' if r == 0 else 'teammate'} "
+                f"(formation {b}, robot {r}): {self._next[b, r].tolist()}"
+            )
+        sim.advance(self._next)
+        self._scripted_call(
+            sim.arrays, motion, errors, self._observation_options, fast, self.learners,
+            clipped, self._limits, self._reward, out, *self._laws, self._every_row,
+            self._max_steps, self._next, flags,
+        )  # fmt: skip
+        return self._result(out, motion, errors, flags[0], flags[1], fast)
+
     def _observe_and_score(self, actions: np.ndarray) -> StepResult:
         """The new view, the observations and the outcome of the step just taken: one compiled
         call (``outcome.observe_and_score``); with a residual baseline or observation noise
@@ -553,6 +636,14 @@ class FormationEpisodes:
             self._step_call(sim.arrays, motion, errors, *bundles, self._reward, out)
         else:
             self._step_call(sim.arrays, motion, errors, *bundles, self._reward, out, self._extra)
+        terminated, truncated = out.code > 0, sim.steps >= self._max_steps
+        return self._result(out, motion, errors, terminated, truncated, fast)
+
+    def _result(self, out: Any, motion: np.ndarray, errors: np.ndarray, terminated: np.ndarray,
+                truncated: np.ndarray, fast: bool) -> StepResult:  # fmt: skip
+        """The StepResult of the compiled call's outputs: the step's view, the observations
+        (from the view when not ``fast``, with the user's entries), the info."""
+        sim, config = self.sim, self.config
         observations, procrustes, distance_error, bearing_error, code, terms, rewards = out
         # (a dict store: the hot path skips the fixed-attribute guard; ``view`` is not fixed)
         self.__dict__["view"] = measured_view(sim, motion, errors)
@@ -573,5 +664,4 @@ class FormationEpisodes:
             "termination": code,  # (B,) int codes: outcome.TERMINATION_NAMES[code]
             "time": sim.time,
         }
-        truncated = sim.steps >= self._max_steps
-        return StepResult(observations, rewards, code > 0, truncated, info)
+        return StepResult(observations, rewards, terminated, truncated, info)

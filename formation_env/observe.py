@@ -14,6 +14,7 @@ or command), i.e. what an IMU on each robot measures; the leader broadcasts its 
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,22 +113,33 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
     read-only here: the view is a snapshot)."""
     motion.setflags(write=False)
     errors.setflags(write=False)
-    s = sim.scenario
-    return FormationView(
-        time=sim.time,  # BatchSim replaces these three, never changes them in place
-        control_dt=s.sim.control_dt,
-        plant=sim.plant,
-        motion=motion,
-        errors=errors,
-        parents=sim.parents,
-        desired_distance=sim.desired_distance,
-        desired_bearing=sim.desired_bearing,
-        leader_speed=sim.leader_speed,
-        path_index=sim.path_index,
-        robot=s.robot,
-        traction=s.traction,
-        offset=sim.look_ahead_offset,
-    )
+    constants = _VIEW_CONSTANTS.get(sim)
+    if constants is None:
+        s = sim.scenario
+        constants = _VIEW_CONSTANTS[sim] = {
+            "control_dt": s.sim.control_dt,
+            "plant": sim.plant,
+            "parents": sim.parents,
+            "desired_distance": sim.desired_distance,
+            "desired_bearing": sim.desired_bearing,
+            "robot": s.robot,
+            "traction": s.traction,
+            "offset": sim.look_ahead_offset,
+        }
+    # The frozen dataclass's fields set directly: its __init__ (one object.__setattr__ per
+    # field) cost ~2 µs a step at batch 1. Every field is set, as __init__ would.
+    view = object.__new__(FormationView)
+    view.__dict__.update(constants)
+    fields = view.__dict__
+    fields["time"] = sim.time  # BatchSim replaces these three, never changes them in place
+    fields["leader_speed"] = sim.leader_speed
+    fields["path_index"] = sim.path_index
+    fields["motion"], fields["errors"] = motion, errors
+    return view
+
+
+_VIEW_CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+"""Per simulator, the view fields fixed at its construction."""
 
 
 # --- the follower observation vector of the RL faces (declared in observation_spec) --------

@@ -11,8 +11,10 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 
 from formation_env import geometry, geometry_compiled
+from formation_env.compiled_call import FixedTypes
 from formation_env.dynamics import kernel
 from formation_env.dynamics.quantities import (
     Kinematics,
@@ -40,6 +42,20 @@ class SimArrays(NamedTuple):
     desired_bearing: np.ndarray  # (F,) ψ_d, rad
     diverged: np.ndarray  # (B,) bool
     steps: np.ndarray  # (B,) int64 control steps since each formation's reset
+
+
+@njit(cache=True)
+def _record(actions, bounds, last_action, steps, control_dt, time):
+    """After a control step: the actions clipped to each robot's ``bounds`` (R, 2) into
+    ``last_action``, every formation's step count + 1, its time (steps × ``control_dt``:
+    exact multiples, no drift over long runs) into ``time``."""
+    for b in range(actions.shape[0]):
+        for r in range(actions.shape[1]):
+            for c in range(2):
+                bound = bounds[r, c]
+                last_action[b, r, c] = min(max(actions[b, r, c], -bound), bound)
+        steps[b] += 1
+        time[b] = steps[b] * control_dt
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -133,7 +149,7 @@ class BatchSim:
         """(B, P, 4) this episode's ice discs per formation: centre x, y (m), radius (m; 0: no
         disc in that slot), μ — drawn at reset from ``randomization.ice_patches``."""
         self._mu_varies = bool(scenario.friction.patches) or ice_slots > 0
-        self._step_function = (
+        self._step_function = FixedTypes(  # every call: the arrays below and (B, R, 2) C floats
             kernel.control_step_parallel
             if self.batch_size >= kernel.PARALLEL_MIN_BATCH
             else kernel.control_step_serial
@@ -366,8 +382,19 @@ class BatchSim:
             raise ValueError(
                 f"BatchSim.step: non-finite action for formation {b}, robot {r}: {actions[b, r]}"
             )
+        self.advance(actions)
+
+    def advance(self, actions: np.ndarray) -> None:
+        """:meth:`step` without its checks, for callers that made them (the env's compiled
+        step): ``actions`` (B, R, 2) finite floats. μ under each robot is updated, the
+        compiled kernel advances every formation, the clipped actions and the times are
+        recorded."""
+        if not (actions.dtype == np.float64 and actions.flags.c_contiguous
+                and actions.flags.writeable):  # fmt: skip
+            actions = np.array(actions, dtype=float, order="C")  # the kernel call's fixed type
         self._update_mu()
         sim = self.scenario.sim
+        kinematic = self._plant_code == kernel.KINEMATIC
         self._step_function(
             self._plant_code,
             self._full_state,
@@ -377,20 +404,17 @@ class BatchSim:
             self.applied_torque,
             self.params,
             self.mu,
-            sim.physics_dt if self._plant_code != kernel.KINEMATIC else sim.control_dt,
-            sim.substeps if self._plant_code != kernel.KINEMATIC else 1,
+            sim.control_dt if kinematic else sim.physics_dt,
+            1 if kinematic else sim.substeps,
             sim.integrator == "rk4",
             sim.divergence_position,
             sim.divergence_speed,
             self.diverged,
         )
-        self._record_action(actions)
-        self.steps += 1
-        self.time = self.steps * sim.control_dt  # exact multiples: no drift over long runs
-        self.time.setflags(write=False)
-
-    def _record_action(self, actions: np.ndarray) -> None:
-        np.clip(actions, -self._action_bounds, self._action_bounds, out=self.last_action)
+        time = np.empty(self.batch_size)  # a new array: views and infos share the old one
+        _record(actions, self._action_bounds, self.last_action, self.steps, sim.control_dt, time)
+        time.setflags(write=False)
+        self.time = time
 
     # --- derived quantities ---------------------------------------------------------------
     def kinematics(self) -> Kinematics:

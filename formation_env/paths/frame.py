@@ -87,6 +87,14 @@ class CompiledFrame:
                 for end, (anchor, direction) in enumerate(path._ends):
                     self.ends[k, end, 0], self.ends[k, end, 1] = anchor, direction
 
+    @property
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The stacked arrays in the order :func:`_frame` takes them after the outputs (for
+        compiled callers of ``_frame``: baselines/fused_step.py)."""
+        return (self.kinds, self.num, self.starts, self.directions, self.lengths,
+                self.headings, self.knots, self.coefficients, self.sample_u, self.sample_xy,
+                self.ends)  # fmt: skip
+
     def frame(
         self, points: np.ndarray, segment: np.ndarray, index: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -95,25 +103,8 @@ class CompiledFrame:
         points = np.ascontiguousarray(points, dtype=float)
         out_segment = np.asarray(segment, dtype=np.int64).copy()
         lateral, heading, curvature = (np.empty(points.shape[0]) for _ in range(3))
-        _frame(
-            points,
-            np.asarray(index, dtype=np.int64),
-            out_segment,
-            lateral,
-            heading,
-            curvature,
-            self.kinds,
-            self.num,
-            self.starts,
-            self.directions,
-            self.lengths,
-            self.headings,
-            self.knots,
-            self.coefficients,
-            self.sample_u,
-            self.sample_xy,
-            self.ends,
-        )
+        index = np.asarray(index, dtype=np.int64)
+        _frame(points, index, out_segment, lateral, heading, curvature, *self.arrays)
         return out_segment, lateral, heading, curvature
 
 

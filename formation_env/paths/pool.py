@@ -101,6 +101,12 @@ class PathPool:
         sinusoid_references(times, np.asarray(index, dtype=np.int64), self._sinusoids, out)
         return out
 
+    def compiled_frame(self) -> compiled.CompiledFrame | None:
+        """The family's compiled frame (``frame.py``), or None when a path kind has none."""
+        if self._compiled is None and compiled.supports(self.paths):
+            self._compiled = compiled.CompiledFrame(self.paths)
+        return self._compiled
+
     def frame(
         self, points: np.ndarray, segment: np.ndarray, index: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -108,9 +114,7 @@ class PathPool:
         the switch rule (:meth:`advance`), then the closest-point query on that segment.
         Polylines and random splines run one compiled call for the whole batch (``frame.py``);
         other path kinds run the numpy queries."""
-        if self._compiled is None and compiled.supports(self.paths):
-            self._compiled = compiled.CompiledFrame(self.paths)
-        if self._compiled is not None:
+        if self.compiled_frame() is not None:
             if index is None:
                 index = np.zeros(len(points), dtype=np.int64)
             return self._compiled.frame(points, segment, index)

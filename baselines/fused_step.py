@@ -1,0 +1,136 @@
+"""The env's control step with no Python between its compiled calls when the scripted laws are
+compiled: the learners' commands (:func:`learner_commands`), the physics kernel
+(``BatchSim.advance``), then ONE call for the measurement, observations and outcome
+(:func:`formation_env.outcome.observe_and_score`) and the scripted leader's and teammates'
+laws on the new measurement, which give the commands of the NEXT step (:func:`score_and_lead`;
+docs/environment.md, "One control step, and what it costs"). The kernel is called on its own
+(not linked into these functions): linking its machine code into another compiled function
+re-optimises all of it, ~35 s more of first compile.
+
+Laws that can run here (``Policy.fused_law``): the leaders ``leader_io`` and ``leader_slip``
+on a path with a compiled frame (``paths/frame.py``), the teammates ``lpsi_io``. Each law's
+bundle holds its constants and its state (the leader's active segment) as the policy's own
+arrays, so the policy stays what its ``act`` would have left. The same compiled functions as
+the policies' ``act`` (path frame, ``_io_torques``, ``leader_compiled.slip_torques``,
+``lpsi_compiled.io_torques``) compute the commands: the fused and the plain steps agree
+bitwise (tests/test_fused_step.py).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from baselines.leader import _io_torques
+from baselines.leader_compiled import slip_torques
+from baselines.lpsi_compiled import io_torques
+from formation_env.measure import LOOK_AHEAD
+from formation_env.outcome import observe_and_score
+from formation_env.paths.frame import _frame
+
+LEADER_IO, LEADER_SLIP = 0, 1
+NO_TEAMMATES, LPSI_IO = 0, 1
+
+
+class LeaderLaw(NamedTuple):
+    """A path-following leader's law for the fused step (``LeaderIO/LeaderSlip.fused_law``)."""
+
+    kind: int  # LEADER_IO or LEADER_SLIP
+    frame: tuple  # the CompiledFrame's arrays, in the order of paths.frame._frame
+    segment: np.ndarray  # (B,) int64, the policy's active segments (advanced in place)
+    path_index: np.ndarray  # (B,) the simulator's path_index (replaced at reset: rebuild)
+    desired_speed: np.ndarray  # (B,) the simulator's leader_speed (replaced at reset)
+    model: np.ndarray  # (8,) models.model_row
+    traction: np.ndarray  # (4,) models.traction_row
+    gains: np.ndarray  # leader_io (k_p, k_v, k_s, min_alignment); leader_slip (k_p, k_v,
+    # k_i, k_0, k_1, traction_damping, min_alignment)
+
+
+class TeammateLaw(NamedTuple):
+    """The scripted teammates' law for the fused step (``LPsiIO.fused_law``)."""
+
+    kind: int  # NO_TEAMMATES or LPSI_IO
+    slots: np.ndarray  # (k,) int64 indices of the scripted followers (0-based)
+    model: np.ndarray  # (8,) models.model_row
+    gains: np.ndarray  # lpsi_io (k_p, k_v, min_distance)
+
+
+NO_TEAMMATE_LAW = TeammateLaw(NO_TEAMMATES, np.zeros(0, np.int64), np.zeros(8), np.zeros(3))
+
+
+@njit(cache=True)
+def lead(leader, teammates, motion, errors, parents, desired_distance, desired_bearing, rows,
+         commands):  # fmt: skip
+    """The scripted laws on a measurement, for the formations where ``rows`` (B,) is True:
+    the leader's command into ``commands[:, 0]`` (its segment advanced), the teammates' into
+    their robots' slots; other rows keep their commands and segments."""
+    batch = motion.shape[0]
+    points = np.empty((batch, 2))
+    for b in range(batch):
+        points[b, 0], points[b, 1] = motion[b, 0, LOOK_AHEAD], motion[b, 0, LOOK_AHEAD + 1]
+    segment = leader.segment.copy()
+    lateral, heading, curvature = np.empty(batch), np.empty(batch), np.empty(batch)
+    f = leader.frame
+    _frame(points, leader.path_index, segment, lateral, heading, curvature, f[0], f[1], f[2],
+           f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10])  # fmt: skip
+    g = leader.gains
+    if leader.kind == LEADER_IO:
+        torque = _io_torques(motion, lateral, heading, curvature, leader.desired_speed,
+                             leader.model, g[0], g[1], g[2], g[3])  # fmt: skip
+    else:
+        torque = slip_torques(motion, lateral, heading, curvature, leader.desired_speed,
+                              leader.model, leader.traction, g[0:3], g[3:5], g[5],
+                              g[6])  # fmt: skip
+    for b in range(batch):
+        if rows[b]:
+            leader.segment[b] = segment[b]
+            commands[b, 0, 0], commands[b, 0, 1] = torque[b, 0], torque[b, 1]
+    if teammates.kind == LPSI_IO:
+        t = teammates.gains
+        follower = io_torques(motion, errors, parents, desired_distance, desired_bearing,
+                              teammates.model, t[0], t[1], t[2])  # fmt: skip
+        for b in range(batch):
+            if rows[b]:
+                for j in teammates.slots:
+                    commands[b, 1 + j, 0] = follower[b, j, 0]
+                    commands[b, 1 + j, 1] = follower[b, j, 1]
+
+
+@njit(cache=True)
+def learner_commands(raw_actions, learners, scale, actions, commands):
+    """The learners' normalised ``raw_actions`` (B, F_learn, 2) clipped to [−1, 1] into
+    ``actions`` and, times ``scale`` (2,), into their robots' slots of ``commands`` (B, R, 2),
+    whose other slots hold the scripted commands. Returns False, changing nothing, when an
+    action or a scripted command is not finite."""
+    for value in raw_actions.flat:
+        if not math.isfinite(value):
+            return False
+    for value in commands.flat:  # the learners' slots hold their last (finite) commands
+        if not math.isfinite(value):
+            return False
+    for b in range(raw_actions.shape[0]):
+        for j in range(raw_actions.shape[1]):
+            for c in range(2):
+                clipped = min(max(raw_actions[b, j, c], -1.0), 1.0)
+                actions[b, j, c] = clipped
+                commands[b, 1 + learners[j], c] = clipped * scale[c]
+    return True
+
+
+@njit(cache=True)
+def score_and_lead(sim, motion, errors, options, observe, learners, actions, limits, reward, out,
+                   leader, teammates, rows, max_steps, commands, flags):  # fmt: skip
+    """After the physics of a control step: :func:`~formation_env.outcome.observe_and_score`,
+    then :func:`lead` on the new measurement (``rows`` all True), which leaves the next step's
+    scripted commands in ``commands``; ``flags`` (2, B) = (terminated, truncated after
+    ``max_steps``)."""
+    observe_and_score(sim, motion, errors, options, observe, learners, actions, limits, reward,
+                      out)  # fmt: skip
+    lead(leader, teammates, motion, errors, sim.parents, sim.desired_distance,
+         sim.desired_bearing, rows, commands)  # fmt: skip
+    for b in range(flags.shape[1]):
+        flags[0, b] = out.code[b] > 0
+        flags[1, b] = sim.steps[b] >= max_steps

@@ -1,0 +1,92 @@
+"""The fused control step (baselines/fused_step.py: the learners' commands, the physics, the
+outcome and the scripted laws of the next step in one compiled call) against the plain route
+(the policies' act in Python, BatchSim.step, the post-step call): bitwise the same episodes."""
+
+import numpy as np
+import pytest
+
+from formation_env import get_scenario
+from formation_env.episode import EnvConfig, FormationEpisodes
+
+
+def _episodes(fused, name, batch, learners, changes, config):
+    scenario = get_scenario(name).replace(**changes)
+    episodes = FormationEpisodes(scenario, batch, EnvConfig(**config), learners=learners,
+                                 teammates="lpsi_io" if learners else None)  # fmt: skip
+    if not fused:  # the plain route, as without compiled scripted laws
+        object.__setattr__(episodes, "_fusable", False)
+    return episodes
+
+
+def _run(fused, name, batch, learners=None, changes=None, config=None, steps=160):
+    """The step results of a run with random actions and partial resets."""
+    episodes = _episodes(fused, name, batch, learners, changes or {}, config or {})
+    episodes.reset(seed=3)
+    assert (episodes._laws is not None) == fused
+    rng = np.random.default_rng(0)
+    results = []
+    for i in range(steps):
+        actions = rng.uniform(-1.3, 1.3, (batch, episodes.num_followers, 2))  # some clipped
+        result = episodes.step(actions)
+        info = result.info
+        results.append((result.observations, result.rewards, result.terminated, result.truncated,
+                        info["procrustes"], info["distance_error"], info["reward_terms"].array,
+                        info["termination"], info["time"], episodes.sim.state.copy(),
+                        episodes.leader.segment.copy()))  # fmt: skip
+        done = result.terminated | result.truncated
+        if i % 37 == 20:
+            done[::2] = True  # a partial reset
+        if done.any():
+            episodes.reset(mask=None if batch == 1 else done)
+    return results
+
+
+CASES = [
+    ("paper_b_mu07", 1, None, {}, {}),  # parallel_env: leader_io, every follower learns
+    ("paper_b_mu07", 1, [1], {}, {}),  # Follower-v0: an lpsi_io teammate
+    ("paper_b_mu03", 3, [0], {"leader_policy": "leader_slip"}, {}),
+    ("paper_b_mu07", 2, None, {"episode_length": 0.1}, {"observation_noise": 0.1}),
+    ("random", 40, None, {}, {}),  # spline paths, the threaded kernel, partial resets
+]
+
+
+@pytest.mark.parametrize("name, batch, learners, changes, config", CASES)
+def test_the_fused_step_equals_the_plain_step(name, batch, learners, changes, config):
+    fused = _run(True, name, batch, learners, changes, config)
+    plain = _run(False, name, batch, learners, changes, config)
+    for step, (a, b) in enumerate(zip(fused, plain, strict=True)):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
+    if "episode_length" in changes:
+        assert any(r[3].any() for r in plain)  # truncation and its reset were exercised
+
+
+def test_the_fused_step_names_a_non_finite_action_and_changes_nothing():
+    episodes = _episodes(True, "paper_b_mu07", 1, None, {}, {})
+    episodes.reset(seed=0)
+    episodes.step(np.zeros((1, 2, 2)))
+    state, steps = episodes.sim.state.copy(), episodes.sim.steps.copy()
+    actions = np.zeros((1, 2, 2))
+    actions[0, 1, 0] = np.nan
+    with pytest.raises(ValueError, match="follower_b"):
+        episodes.step(actions, names=["follower_a", "follower_b"])
+    np.testing.assert_array_equal(episodes.sim.state, state)
+    np.testing.assert_array_equal(episodes.sim.steps, steps)
+    with pytest.raises(ValueError, match="shape"):
+        episodes.step(np.zeros((1, 3, 2)))
+
+
+@pytest.mark.parametrize(
+    "name, changes, config",
+    [
+        ("paper_a_case1", {}, {}),  # kanayama has no fused law
+        ("paper_b_mu07", {}, {"action_delay": 2}),
+        ("paper_b_mu07", {}, {"residual": "lpsi_io"}),
+    ],
+)
+def test_other_set_ups_take_the_plain_route(name, changes, config):
+    episodes = _episodes(True, name, 2, None, changes, config)
+    episodes.reset(seed=0)
+    assert episodes._laws is None
+    result = episodes.step(np.zeros((2, episodes.num_followers, 2)))
+    assert np.isfinite(result.observations).all()
