@@ -149,11 +149,6 @@ class BatchSim:
         """(B, P, 4) this episode's ice discs per formation: centre x, y (m), radius (m; 0: no
         disc in that slot), μ — drawn at reset from ``randomization.ice_patches``."""
         self._mu_varies = bool(scenario.friction.patches) or ice_slots > 0
-        self._step_function = FixedTypes(  # every call: the arrays below and (B, R, 2) C floats
-            kernel.control_step_parallel
-            if self.batch_size >= kernel.PARALLEL_MIN_BATCH
-            else kernel.control_step_serial
-        )
         self._parents = np.asarray((-1, *scenario.parents), dtype=np.int64)
         self._desired_distance = np.asarray(scenario.desired_distance, dtype=float)
         self._desired_bearing = np.asarray(scenario.desired_bearing, dtype=float)
@@ -171,6 +166,22 @@ class BatchSim:
             _read_only(self.diverged),
             _read_only(self.steps),
         )
+        # The compiled step's calls, with their arguments of fixed types (the live arrays,
+        # replaced never, changed in place), called without numba's per-call re-typing
+        # (formation_env/compiled_call.py): every call passes (B, R, 2) C-contiguous floats.
+        self._step_function = FixedTypes(
+            kernel.control_step_parallel
+            if self.batch_size >= kernel.PARALLEL_MIN_BATCH
+            else kernel.control_step_serial
+        )
+        sim, kinematic = scenario.sim, self._plant_code == kernel.KINEMATIC
+        self._kernel_arguments = (  # after (plant, state, actions)
+            self._modes, self._integrals, self.applied_torque, self.params, self.mu,
+            sim.control_dt if kinematic else sim.physics_dt, 1 if kinematic else sim.substeps,
+            sim.integrator == "rk4", sim.divergence_position, sim.divergence_speed,
+            self.diverged,
+        )  # fmt: skip
+        self._record, self._dt = FixedTypes(_record), sim.control_dt
 
     # --- configuration --------------------------------------------------------------------
     def _parse_action_types(self, action_types: str | Sequence[str] | None) -> np.ndarray:
@@ -393,26 +404,9 @@ class BatchSim:
                 and actions.flags.writeable):  # fmt: skip
             actions = np.array(actions, dtype=float, order="C")  # the kernel call's fixed type
         self._update_mu()
-        sim = self.scenario.sim
-        kinematic = self._plant_code == kernel.KINEMATIC
-        self._step_function(
-            self._plant_code,
-            self._full_state,
-            actions,
-            self._modes,
-            self._integrals,
-            self.applied_torque,
-            self.params,
-            self.mu,
-            sim.control_dt if kinematic else sim.physics_dt,
-            1 if kinematic else sim.substeps,
-            sim.integrator == "rk4",
-            sim.divergence_position,
-            sim.divergence_speed,
-            self.diverged,
-        )
+        self._step_function(self._plant_code, self._full_state, actions, *self._kernel_arguments)
         time = np.empty(self.batch_size)  # a new array: views and infos share the old one
-        _record(actions, self._action_bounds, self.last_action, self.steps, sim.control_dt, time)
+        self._record(actions, self._action_bounds, self.last_action, self.steps, self._dt, time)
         time.setflags(write=False)
         self.time = time
 
