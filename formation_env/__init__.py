@@ -6,7 +6,15 @@ environment faces import their dependencies lazily. With gymnasium installed, im
 package registers ``formation_env/Follower-v0``.
 """
 
-from formation_env import cache_guard
+import os
+
+# OpenMP's threads (numba's threading layer of the threaded kernel) spin while they wait for
+# work by default; on a machine shared with other processes the spinning made a threaded
+# control step 4-40x slower (docs/benchmarks.md, "Threads"). They wait passively unless the
+# user chose otherwise (the variable is read when OpenMP loads).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from formation_env import cache_guard  # noqa: E402
 
 cache_guard.run()  # before any compiled module loads: never run stale machine code
 

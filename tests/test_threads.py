@@ -1,0 +1,20 @@
+"""The threaded kernel's OpenMP threads wait passively unless the user chose otherwise."""
+
+import os
+import subprocess
+import sys
+
+
+def _policy_after_import(environment):
+    code = "import os, formation_env; print(os.environ['OMP_WAIT_POLICY'])"
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**environment, "PYTHONPATH": root + os.pathsep + environment.get("PYTHONPATH", "")}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          check=True)  # fmt: skip
+    return done.stdout.strip()
+
+
+def test_importing_the_package_sets_a_passive_wait_unless_chosen():
+    environment = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    assert _policy_after_import(environment) == "PASSIVE"
+    assert _policy_after_import({**environment, "OMP_WAIT_POLICY": "ACTIVE"}) == "ACTIVE"
