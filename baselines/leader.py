@@ -71,19 +71,20 @@ class _PathFollower(Policy):
             index = masked_index(view.batch_size, mask)
             self.segment[index] = self.path.query(points[index], index=paths[index]).segment
 
-
     def _gain_row(self) -> np.ndarray:
         raise NotImplementedError
 
     def fused_law(self, view: FormationView) -> Any:
         """This law for the env's fused step (``baselines.fused_step.LeaderLaw``: its
         constants and this policy's segments, which the step then advances), or None when
-        the path family has no compiled frame or the policy was not reset."""
+        the path family has no compiled frame, the policy was not reset or a subclass
+        replaced ``act``."""
         from baselines import fused_step
 
         frame = self.path.compiled_frame()
-        if frame is None or self.segment is None:
-            return None
+        law = LeaderIO if self.fused_kind == fused_step.LEADER_IO else LeaderSlip
+        if frame is None or self.segment is None or type(self).act is not law.act:
+            return None  # (a subclass with its own act runs that act)
         self.segment = np.array(self.segment, dtype=np.int64)  # writable, C order: the step's
         rows = models.model_row(view.robot), models.traction_row(view.traction)
         return fused_step.LeaderLaw(

@@ -90,12 +90,13 @@ class LPsiIO(_LPsiDynamic):
             self._model[1], float(self.stiffness), float(self.damping), float(self.min_distance),
         )  # fmt: skip
 
-
     def fused_law(self, view: FormationView, slots: np.ndarray) -> Any:
         """This law for the env's fused step, driving the followers ``slots`` (0-based):
-        ``baselines.fused_step.TeammateLaw``."""
+        ``baselines.fused_step.TeammateLaw``; None when a subclass replaced ``act``."""
         from baselines import fused_step
 
+        if type(self).act is not LPsiIO.act:
+            return None  # a subclass with its own act runs that act
         gains = np.array([self.stiffness, self.damping, self.min_distance], dtype=float)
         return fused_step.TeammateLaw(
             fused_step.LPSI_IO, np.array(slots, dtype=np.int64), models.model_row(view.robot),

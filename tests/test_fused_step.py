@@ -90,3 +90,20 @@ def test_other_set_ups_take_the_plain_route(name, changes, config):
     assert episodes._laws is None
     result = episodes.step(np.zeros((2, episodes.num_followers, 2)))
     assert np.isfinite(result.observations).all()
+
+
+def test_a_subclass_with_its_own_act_runs_that_act():
+    import baselines
+    from baselines.leader import LeaderIO
+
+    class Braking(LeaderIO):
+        def act(self, view):
+            return np.full((view.batch_size, 1, 2), -1.0)
+
+    episodes = _episodes(True, "paper_b_mu07", 1, None, {}, {})
+    object.__setattr__(episodes, "leader", Braking(scenario=episodes.scenario))
+    episodes.reset(seed=0)
+    assert episodes._laws is None  # the plain route: Braking.act drives the leader
+    episodes.step(np.zeros((1, 2, 2)))
+    np.testing.assert_array_equal(episodes.sim.last_action[0, 0], [-1.0, -1.0])
+    assert baselines.make("lpsi_io").fused_law(episodes.view, np.zeros(1, np.int64)) is not None
