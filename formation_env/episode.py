@@ -594,11 +594,12 @@ class FormationEpisodes:
         """:meth:`step` in three compiled calls (``baselines.fused_step``): the learners'
         commands, the physics, the outcome with the scripted laws of the next step; then the
         observations (noise, delay) and the info as in the plain route."""
-        raw = real_actions(actions, "the followers")
+        raw = real_actions(actions, "the followers")  # float64
         expected = (self.batch_size, self.num_followers, 2)
         if raw.shape != expected:
             raise ValueError(f"actions shape {raw.shape} != {expected}")
-        raw = np.array(raw, dtype=float, order="C")  # fresh C floats: the call's fixed type
+        if not (raw.flags.c_contiguous and raw.flags.writeable):  # the call's fixed type
+            raw = np.array(raw, dtype=float, order="C")
         sim, config = self.sim, self.config
         motion, errors = measurement_buffers(sim)
         fast = config.observation_noise == 0
