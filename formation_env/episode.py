@@ -149,6 +149,16 @@ def split_overrides(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str
     return {k: v for k, v in overrides.items() if k not in config}, config
 
 
+def check_formations(num_formations: Any) -> None:
+    """``ValueError`` unless ``num_formations`` is a positive integer."""
+    if (
+        isinstance(num_formations, bool)
+        or not isinstance(num_formations, int | np.integer)
+        or num_formations < 1
+    ):
+        raise ValueError(f"num_formations = {num_formations!r} must be a positive integer")
+
+
 def resolve(scenario: str | Scenario, overrides: dict[str, Any]) -> tuple[Scenario, EnvConfig]:
     """What every face builds from its ``scenario`` argument (a preset name, a .yaml/.json file
     or a Scenario) and its keyword overrides: the scenario with its fields changed and the

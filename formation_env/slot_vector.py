@@ -24,7 +24,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from formation_env.episode import OBSERVATION_LIMIT, EnvConfig, FormationEpisodes, resolve
+from formation_env.episode import (
+    OBSERVATION_LIMIT,
+    EnvConfig,
+    FormationEpisodes,
+    check_formations,
+    resolve,
+)
 from formation_env.scenario import Scenario
 
 # Gymnasium 1.0 has one autoreset mode, NEXT_STEP, and no name for it (1.1 added the choice).
@@ -131,11 +137,6 @@ def make_slot_vector_env(
 ) -> FormationSlotVectorEnv:
     """A Gymnasium VectorEnv of ``num_formations`` formations (B·F slots), seeded by its
     ``reset(seed=…)``; overrides as for ``parallel_env`` (Scenario and EnvConfig fields)."""
-    if (
-        isinstance(num_formations, bool)
-        or not isinstance(num_formations, int | np.integer)
-        or num_formations < 1
-    ):
-        raise ValueError(f"num_formations = {num_formations!r} must be a positive integer")
+    check_formations(num_formations)
     resolved, config = resolve(scenario, overrides)
     return FormationSlotVectorEnv(resolved, int(num_formations), config, global_state)

@@ -23,7 +23,13 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from formation_env.episode import EnvConfig, FormationEpisodes, real_actions, resolve
+from formation_env.episode import (
+    EnvConfig,
+    FormationEpisodes,
+    check_formations,
+    real_actions,
+    resolve,
+)
 from formation_env.scenario import Scenario
 
 
@@ -125,12 +131,7 @@ def make_vec_env(
 ) -> FormationVecEnv:
     """An SB3 VecEnv of ``num_formations`` formations (B·F slots); overrides as for
     ``parallel_env`` (Scenario fields and EnvConfig fields)."""
-    if (
-        isinstance(num_formations, bool)
-        or not isinstance(num_formations, int | np.integer)
-        or num_formations < 1
-    ):
-        raise ValueError(f"num_formations = {num_formations!r} must be a positive integer")
+    check_formations(num_formations)
     resolved, config = resolve(scenario, overrides)
     venv = FormationVecEnv(resolved, int(num_formations), config)
     if seed is not None:

@@ -22,6 +22,7 @@ import agents
 from formation_env.vector import make_vec_env
 from train.callbacks import Checkpoints, HeldOutEvaluation, WallClockLimit, save_model
 from train.config import TrainConfig
+from train.metadata import env_metadata
 from train.progress import ProgressBar, planned_timesteps
 from train.residual_start import start_at_baseline
 
@@ -47,20 +48,7 @@ class TimedVecEnv(VecEnvWrapper):
 
 
 def _metadata(config: TrainConfig, venv: Any) -> dict[str, Any]:
-    episodes = venv.episodes
-    return {
-        "algo": config.algo,
-        "action_type": episodes.action_type,
-        "slip_signals": episodes.config.slip_signals,
-        "mu_estimate": episodes.config.mu_estimate,
-        "residual": episodes.config.residual,
-        "residual_scale": episodes.config.residual_scale,
-        "observation_size": episodes.observation_size,
-        "observation_fields": [f.name for f in episodes.fields],
-        "scenario": config.scenario,
-        "eval_seed": config.eval_seed,  # the episodes the best checkpoint was selected on
-        "env": dict(config.env),
-    }
+    return env_metadata(config.algo, venv.episodes, config)
 
 
 def _say(text: str) -> None:

@@ -67,20 +67,11 @@ def start_ray(address: str | None, env_runners: int) -> bool:
 def metadata_of(config: RLlibConfig) -> dict[str, Any]:
     """The env options the follower is trained with (the exported model's sidecar)."""
     from formation_env.slot_vector import make_slot_vector_env
+    from train.metadata import env_metadata
 
     episodes = make_slot_vector_env(config.scenario, 1, **config.env).episodes
     return {
-        "algo": "rllib_ppo",
-        "action_type": episodes.action_type,
-        "slip_signals": episodes.config.slip_signals,
-        "mu_estimate": episodes.config.mu_estimate,
-        "residual": episodes.config.residual,
-        "residual_scale": episodes.config.residual_scale,
-        "observation_size": episodes.observation_size,
-        "observation_fields": [f.name for f in episodes.fields],
-        "scenario": config.scenario,
-        "eval_seed": config.eval_seed,
-        "env": dict(config.env),
+        **env_metadata("rllib_ppo", episodes, config),
         "centralised_critic": config.centralised_critic,
     }
 
