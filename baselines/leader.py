@@ -33,7 +33,7 @@ from baselines import leader_compiled, models
 from baselines.base import Policy, masked_index
 from formation_env import paths
 from formation_env.measure import FORWARD_SPEED, HEADING, LOOK_AHEAD, LOOK_AHEAD_VELOCITY, TURN_RATE
-from formation_env.observe import FormationView
+from formation_env.observe import FormationView, told_motion
 
 
 def _gain_row(owner: str, field: str, gains: Any, count: int) -> np.ndarray:
@@ -207,7 +207,7 @@ class LeaderSlip(_PathFollower):
     def act(self, view: FormationView) -> np.ndarray:
         if self.segment is None:
             self.reset(view)
-        motion = view.motion
+        motion = told_motion(view)  # the slip model reads μ
         self.segment, lateral, path_heading, curvature = self.path.frame(
             motion[:, 0, LOOK_AHEAD : LOOK_AHEAD + 2], self.segment, view.path_index
         )

@@ -25,7 +25,7 @@ import numpy as np
 from baselines import lpsi_compiled, models
 from baselines.base import Policy, masked_index
 from formation_env import estimation
-from formation_env.observe import FormationView
+from formation_env.observe import FormationView, told_motion
 
 
 def _check_positive(owner: str, **values: float) -> None:
@@ -108,7 +108,11 @@ class LPsiIO(_LPsiDynamic):
 PAPER_FAST_POLE = 100.0
 """rad/s: paper B's third-order design, (s + 100)(s² + 2 s + 0.5) = s³ + 102 s² + 200.5 s + 50."""
 FAST_POLE_STEP = 0.5
-"""The largest fast pole × control step the default design allows (docs/controllers.md)."""
+"""The largest fast pole × control step the default design allows: a safety margin (the
+sampled loop is stable up to about 1.9), checked on the training family (docs/beyond.md)."""
+MAX_CONTROL_STEP = 0.5
+"""s: the slowest control step the default design serves (its slow poles go unstable near
+0.76 s)."""
 
 
 def rate_matched_gains(control_dt: float) -> tuple[float, float, float]:
@@ -117,8 +121,12 @@ def rate_matched_gains(control_dt: float) -> tuple[float, float, float]:
     control rates of 200 Hz and above, a slower fast pole below. Under a zero-order hold the
     paper's gains leave the sampled loop UNSTABLE above a 19.6 ms control step (a triple
     integrator's discrete closed loop; docs/controllers.md, "lpsi_slip at 50 Hz")."""
-    if not control_dt > 0:
-        raise ValueError(f"lpsi_slip: control_dt = {control_dt!r} is outside (0, inf)")
+    if not 0 < control_dt <= MAX_CONTROL_STEP:
+        raise ValueError(
+            f"lpsi_slip: control_dt = {control_dt!r} is outside the allowed range "
+            f"(0, {MAX_CONTROL_STEP}] s (paper B's slow poles, -0.29 and -1.71 rad/s, are not "
+            "rate-limited; give explicit gains for a slower control loop)"
+        )
     a = min(PAPER_FAST_POLE, FAST_POLE_STEP / control_dt)
     return 0.5 * a, 2.0 * a + 0.5, a + 2.0
 
@@ -144,6 +152,8 @@ class LPsiSlip(_LPsiDynamic):
         super().__init__(min_distance)
         _check_positive(self.name, traction_damping=traction_damping)
         if gains is not None:
+            if len(gains) != 3:
+                raise ValueError(f"{self.name}.gains = {gains!r} must be (k_p, k_v, k_i) or None")
             kp, kv, ki = gains
             _check_positive(self.name, kp=kp, kv=kv, ki=ki)
             gains = (float(kp), float(kv), float(ki))
@@ -169,8 +179,9 @@ class LPsiSlip(_LPsiDynamic):
         self._sliding[index] = 0.0
 
     def _motion(self, view: FormationView) -> np.ndarray:
-        """The motion buffer the law reads (the measured one; see LPsiSlipEstimated)."""
-        return view.motion
+        """The motion buffer the law reads (the measured one with the told μ; see
+        LPsiSlipEstimated)."""
+        return told_motion(view)
 
     def act(self, view: FormationView) -> np.ndarray:
         """The torques of z⃛ = −k_i z̈ − k_v ż − k_p e on the slip model, compiled
@@ -249,6 +260,9 @@ class LPsiSlipRobust(LPsiSlipEstimated):
         seed: int | None = 0,
     ) -> None:
         super().__init__(gains, traction_damping, min_distance, sensors, settings, seed)
+        for name, pair in (("switching_gain", switching_gain), ("boundary_layer", boundary_layer)):
+            if len(pair) != 2:
+                raise ValueError(f"{self.name}.{name} = {pair!r} must be a pair (l, psi)")
         k_l, k_b = switching_gain
         phi_l, phi_b = boundary_layer
         _check_positive(self.name, switching_gain_l=k_l, switching_gain_psi=k_b,
@@ -258,4 +272,4 @@ class LPsiSlipRobust(LPsiSlipEstimated):
         self.requires = {"model": "slip"} if estimated else {"model": "slip", "mu": True}
 
     def _motion(self, view: FormationView) -> np.ndarray:
-        return super()._motion(view) if self.estimated else view.motion
+        return super()._motion(view) if self.estimated else told_motion(view)

@@ -10,7 +10,8 @@ The governor lowers the speed factor s ∈ [s_min, 1] toward
     s* = 1 − k_η max(0, max η − η₀) − k_e max(0, max |l − l_d| − e₀)
 at most ``slow_rate`` per second and raises it back at most ``recover_rate`` per second; the
 wrapped leader law is handed the desired speed s v_d (its own path following is unchanged), and
-the followers see the slower leader in its broadcast as always.
+the followers see the slower leader in its broadcast as always. The corner preview needs the
+path (``path`` or ``scenario``); without either only the friction-use and error terms act.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ def _positive(name: str, value: float, low: float = 0.0, high: float = math.inf)
 
 PREVIEW_HORIZON = 500.0
 """m of each path sampled for the preview (beyond it the path counts as straight)."""
+STRAIGHT = 0.15
+"""rad: a heading change within the preview below this is no turn."""
 
 
 class LeaderSpeedGovernor(Policy):
@@ -139,7 +142,7 @@ class LeaderSpeedGovernor(Policy):
             now = np.interp(here.arc_length[b], arc, heading)
             for distance in self.preview:
                 turn = abs(np.interp(here.arc_length[b] + distance, arc, heading) - now)
-                if turn < 0.15:
+                if turn < STRAIGHT:
                     continue
                 corner = self.friction_use * mu[b] * GRAVITY * self.corner_length / turn
                 allowed = math.sqrt(corner + 2 * self.braking_use * mu[b] * GRAVITY * distance)

@@ -11,6 +11,9 @@ set carries the mismatch and every policy meets the same conditions:
 - ``mu_scale``: the μ the laws read (``FormationView.mu``) is the true μ under the robot times this;
 - ``traction``: the Pacejka shape (B, C, E) the laws assume; None means the plant's.
 
+The truth stays in the measurement buffer (the learners' observations read it); the view's
+``mu`` and the buffer that the μ-reading laws get (``observe.told_motion``) carry the told μ.
+
 The plant, the rewards and the learners' observations are unaffected.
 """
 
@@ -60,5 +63,9 @@ class ControllerModel:
         )
 
     def traction_of(self, plant: TractionParams) -> TractionParams:
-        """The traction shape the laws assume."""
-        return plant if self.traction is None else self.traction
+        """The traction shape the laws assume: ``traction``'s B, C, E (a full shape: fields it
+        does not give take TractionParams' defaults, not the plant's) with the plant's v_ε (a
+        numerical floor of the slip definitions, not a tyre property)."""
+        if self.traction is None:
+            return plant
+        return dataclasses.replace(self.traction, velocity_epsilon=plant.velocity_epsilon)

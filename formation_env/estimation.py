@@ -62,8 +62,8 @@ NOISE_CHANNELS = 7
 @dataclass(frozen=True)
 class Sensors:
     """The robots' sensors: standard deviations of their Gaussian noise, and whether a
-    ground-speed sensor is fitted. Defaults: a good encoder and MEMS IMU at 50 Hz, and an
-    optical-flow ground-speed sensor."""
+    ground-speed sensor is fitted. Defaults: exact encoders and IMU, and an optical-flow
+    ground-speed sensor with 0.02 m/s of noise."""
 
     encoder_noise: float = 0.0
     """rad/s, on each wheel speed."""
@@ -95,8 +95,9 @@ class Sensors:
 class EstimatorSettings:
     """Tuning of :class:`SlipEstimator` (see the module doc)."""
 
-    forgetting: float = 0.97
-    """RLS forgetting factor per control step (0.97 at 50 Hz: a memory of about 0.7 s)."""
+    memory: float = 0.7
+    """s: the RLS's memory τ; its forgetting factor per control step T is exp(−T/τ), the same
+    memory at every control rate."""
     acceleration_uncertainty: float = 0.05
     """m/s²: how far the trapezoidal integral of the IMU may be from the true acceleration
     within a control step (the velocity filter's process noise, with the IMU's own noise)."""
@@ -116,7 +117,7 @@ class EstimatorSettings:
     def __post_init__(self) -> None:
         coerce_fields(self, "EstimatorSettings")
         checks = {
-            "forgetting": (0.5, 1.0), "acceleration_uncertainty": (0.0, 1e3),
+            "memory": (1e-3, 1e6), "acceleration_uncertainty": (0.0, 1e3),
             "mu_prior": (1e-3, 1e3), "mu_min": (0.0, 1e3), "mu_max": (1e-3, 1e6),
             "mu_covariance_max": (1e-9, 1e6), "force_noise_floor": (1e-9, 1e3),
             "excitation": (0.0, 1e3),
@@ -134,7 +135,7 @@ class EstimatorSettings:
             )  # fmt: skip
 
     def row(self) -> np.ndarray:
-        return np.array([self.forgetting, self.acceleration_uncertainty, self.mu_prior,
+        return np.array([self.memory, self.acceleration_uncertainty, self.mu_prior,
                          self.mu_min, self.mu_max, self.mu_covariance_max,
                          self.force_noise_floor, self.excitation])  # fmt: skip
 
@@ -155,7 +156,7 @@ def estimate(motion, noise, sigma, geometry, settings, dt, state, out, first_rob
     in place and writes ``out`` (B, R, ESTIMATE_CHANNELS)."""
     r_w, b_half, d, L = geometry[0], geometry[1], geometry[2], geometry[3]
     stiff, shape, curv, v_eps = geometry[4], geometry[5], geometry[6], geometry[7]
-    forget, accel_unc, mu_prior = settings[0], settings[1], settings[2]
+    forget, accel_unc, mu_prior = math.exp(-dt / settings[0]), settings[1], settings[2]
     mu_min, mu_max, p_max, floor = settings[3], settings[4], settings[5], settings[6]
     excitation = settings[7]
     has_ground = sigma[3] >= 0.0
@@ -273,13 +274,12 @@ class SlipEstimator:
         self._geometry: tuple | None = None
 
     def reset(self, view, mask: np.ndarray | None = None) -> None:
-        """Forget the formations in ``mask`` (all by default); the generator restarts from the
-        seed on a full reset."""
+        """Forget the formations in ``mask`` (all by default). The noise generator is seeded once,
+        at construction: every episode meets a new draw."""
         shape = (view.batch_size, view.motion.shape[1])
         if mask is None or self.state is None or self.state.shape[:2] != shape:
             self.state = np.zeros((*shape, STATE_CHANNELS))
             self.estimates = np.zeros((*shape, ESTIMATE_CHANNELS))
-            self._rng = np.random.default_rng(self.seed)
             return
         self.state[np.asarray(mask, dtype=bool)] = 0.0
 

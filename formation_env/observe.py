@@ -60,6 +60,7 @@ class FormationView:
     robot: RobotParams
     traction: TractionParams
     offset: float  # look-ahead distance from the axle centre P0: L or L + d, m
+    mu_scale: float = 1.0  # the told μ over the true μ (the buffer holds the truth)
 
     position = _channels("motion", measure.POSITION, 2, "(B, R, 2) reference point: P0 "
                          "(kinematic) or Pc, m")  # fmt: skip
@@ -80,8 +81,14 @@ class FormationView:
                                "over the last control step")  # fmt: skip
     last_action = _channels("motion", measure.LAST_ACTION, 2, "(B, R, 2) the last actions "
                             "after clipping")  # fmt: skip
-    mu = _channels("motion", measure.MU, 1, "(B, R) friction coefficient under each robot, as "
-                   "the laws are told (the truth × controller_model.mu_scale)")  # fmt: skip
+
+    @property
+    def mu(self) -> np.ndarray:
+        """(B, R) friction coefficient under each robot, as the laws are told: the truth (the
+        buffer's channel) times ``mu_scale`` (the scenario's controller_model)."""
+        true_mu = self.motion[..., measure.MU]
+        return true_mu if self.mu_scale == 1.0 else true_mu * self.mu_scale
+
     distance = _channels("errors", measure.DISTANCE, 1, "(B, F) l to the direct leader, m")
     bearing = _channels("errors", measure.BEARING, 1, "(B, F) ψ, rad")
     relative_heading = _channels("errors", measure.RELATIVE_HEADING, 1, "(B, F) γ = θ_k + ψ "
@@ -104,6 +111,16 @@ def formation_view(sim: BatchSim) -> FormationView:
     return measured_view(sim, motion, errors)
 
 
+def told_motion(view: FormationView) -> np.ndarray:
+    """The view's motion buffer as a model-based law may read it: its μ channel the told μ
+    (``view.mu``); the buffer itself when the laws are told the true μ."""
+    if view.mu_scale == 1.0:
+        return view.motion
+    motion = view.motion.copy()
+    motion[..., measure.MU] *= view.mu_scale
+    return motion
+
+
 def measurement_buffers(sim: BatchSim) -> tuple[np.ndarray, np.ndarray]:
     """Fresh (unfilled) ``motion`` and ``errors`` buffers for :func:`measure.measure`."""
     batch, robots = sim.batch_size, sim.num_robots
@@ -115,8 +132,6 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
     read-only here: the view is a snapshot). The model fields and ``mu`` are what the
     scenario's ``controller_model`` tells the laws (the plant's own by default)."""
     s = sim.scenario
-    if s.controller_model.mu_scale != 1.0:
-        motion[..., measure.MU] *= s.controller_model.mu_scale
     motion.setflags(write=False)
     errors.setflags(write=False)
     constants = _VIEW_CONSTANTS.get(sim)
@@ -130,6 +145,7 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
             "robot": s.model_robot,
             "traction": s.model_traction,
             "offset": sim.look_ahead_offset,
+            "mu_scale": s.controller_model.mu_scale,
         }
     # The frozen dataclass's fields set directly: its __init__ (one object.__setattr__ per
     # field) cost ~2 µs a step at batch 1. Every field is set, as __init__ would.

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 import baselines
-from baselines.rollout import rollout
 from formation_env import BatchSim, Scenario, get_scenario
 from formation_env.controller_model import ControllerModel
 from formation_env.field_types import ScenarioError
@@ -24,11 +23,11 @@ def test_the_view_carries_the_told_model_and_the_plant_keeps_its_own(tmp_path):
     assert view.traction.stiffness == 8.0
     np.testing.assert_allclose(view.mu, 1.3 * plain.mu)
     np.testing.assert_array_equal(view.position, plain.position)
-    # a law that uses no model drives the same; a model-based one does not
-    for name, same in (("lpsi_kinematic", True), ("lpsi_io", False)):
-        runs = [rollout(s, baselines.make("leader_io", scenario=s), baselines.make(name),
-                        steps=100) for s in (base, told)]  # fmt: skip
-        assert np.array_equal(runs[0].position, runs[1].position) == same, name
+    np.testing.assert_array_equal(view.motion, plain.motion)  # the buffer holds the truth
+    # on the same state, a law that uses no model commands the same; model-based ones do not
+    for name, same in (("lpsi_kinematic", True), ("lpsi_io", False), ("lpsi_slip", False)):
+        law = baselines.make(name)
+        assert np.array_equal(law.act(view), baselines.make(name).act(plain)) == same, name
     told.save(tmp_path / "told.yaml")
     assert Scenario.load(tmp_path / "told.yaml") == told
 
@@ -44,3 +43,20 @@ def test_the_default_tells_the_plant_itself():
 def test_bad_values_name_the_field(field, value):
     with pytest.raises(ScenarioError, match=field):
         get_scenario("paper_b_mu07").replace(controller_model={field: value})
+
+
+def test_the_learners_see_the_true_mu_at_reset_and_after_a_step():
+    from formation_env import parallel_env
+    from formation_env.observe import observation_fields
+
+    told = get_scenario("paper_b_mu07").replace(controller_model=ControllerModel(mu_scale=1.3))
+    env = parallel_env(told, mu_estimate=True)
+    observations, _ = env.reset(seed=0)
+    index = [f.name for f in observation_fields(mu_estimate=True)].index("mu_estimate")
+    agent = env.agents[0]
+    seen = [observations[agent][index]]
+    for _ in range(3):
+        actions = {agent: np.zeros(2, dtype=np.float32) for agent in env.agents}
+        observations = env.step(actions)[0]
+        seen.append(observations[agent][index])
+    np.testing.assert_allclose(seen, 0.7)

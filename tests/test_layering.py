@@ -10,6 +10,7 @@ CORE = (
     "formation_env.geometry", "formation_env.geometry_compiled", "formation_env.scenario",
     "formation_env.presets", "formation_env.sim", "formation_env.measure",
     "formation_env.observation_spec", "formation_env.observe", "formation_env.outcome",
+    "formation_env.estimation", "formation_env.controller_model",
     "formation_env.reward",
 )  # fmt: skip
 

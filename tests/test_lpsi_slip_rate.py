@@ -27,10 +27,13 @@ def test_paper_gains_at_and_above_200_hz():
 
 def test_paper_gains_are_unstable_sampled_at_50_hz_and_the_default_is_not():
     assert _radius((50.0, 200.5, 102.0), 0.019) < 1.0 < _radius((50.0, 200.5, 102.0), 0.020)
-    for dt in np.geomspace(1e-3, 0.1, 25):
+    for dt in np.geomspace(1e-3, 0.5, 25):
         assert _radius(rate_matched_gains(dt), dt) < 1.0, dt
-    with pytest.raises(ValueError, match="control_dt"):
-        rate_matched_gains(0.0)
+    for dt in (0.0, 0.6):
+        with pytest.raises(ValueError, match="control_dt"):
+            rate_matched_gains(dt)
+    with pytest.raises(ValueError, match="gains"):
+        baselines.make("lpsi_slip", gains=(1.0, 2.0))
 
 
 def test_the_law_takes_the_gains_of_its_control_step():
