@@ -17,7 +17,6 @@ path (``path`` or ``scenario``); without either only the friction-use and error 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
@@ -28,9 +27,9 @@ from formation_env.observe import FormationView
 from formation_env.params import GRAVITY
 
 
-def _positive(name: str, value: float, low: float = 0.0, high: float = math.inf) -> float:
+def _positive(name: str, value: float, low: float, high: float) -> float:
     value = float(value)
-    if not (math.isfinite(value) or high == math.inf) or not low <= value <= high:
+    if not low <= value <= high:  # NaN fails the comparison
         raise ValueError(
             f"leader_speed_governor.{name} = {value!r} is outside the allowed range "
             f"[{low:g}, {high:g}]"
@@ -135,19 +134,19 @@ class LeaderSpeedGovernor(Policy):
                 self._headings.append((arc[:-1], heading))
         here = self.path.query(view.look_ahead[:, 0], None, view.path_index)
         index = np.zeros(view.batch_size, int) if len(self.path) == 1 else view.path_index
-        mu = np.maximum(view.mu[:, 0], 1e-6)
-        fastest = np.full(view.batch_size, np.inf)
-        for b in range(view.batch_size):
-            arc, heading = self._headings[int(index[b])]
-            now = np.interp(here.arc_length[b], arc, heading)
-            for distance in self.preview:
-                turn = abs(np.interp(here.arc_length[b] + distance, arc, heading) - now)
-                if turn < STRAIGHT:
-                    continue
-                corner = self.friction_use * mu[b] * GRAVITY * self.corner_length / turn
-                allowed = math.sqrt(corner + 2 * self.braking_use * mu[b] * GRAVITY * distance)
-                fastest[b] = min(fastest[b], allowed)
-        return fastest
+        mu = np.maximum(view.mu[:, 0], 1e-6)[:, None]
+        distance = np.asarray(self.preview, dtype=float)
+        turn = np.empty((view.batch_size, distance.size))
+        for k in np.unique(index):  # per path of the family: all its formations at once
+            rows = index == k
+            arc, heading = self._headings[int(k)]
+            start = here.arc_length[rows]
+            now = np.interp(start, arc, heading)[:, None]
+            turn[rows] = np.abs(np.interp(start[:, None] + distance, arc, heading) - now)
+        with np.errstate(divide="ignore"):
+            corner = self.friction_use * mu * GRAVITY * self.corner_length / turn
+        allowed = np.sqrt(corner + 2 * self.braking_use * mu * GRAVITY * distance)
+        return np.where(turn < STRAIGHT, np.inf, allowed).min(axis=1)
 
     def _governed(self, view: FormationView) -> FormationView:
         factor = 1.0 if self.factor is None else self.factor

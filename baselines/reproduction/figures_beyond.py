@@ -137,12 +137,11 @@ def estimator_error_vs_mu(out_dir: Path, episodes: int = 64, seed: int = 20000) 
         slip_error.append(np.abs(e[..., [estimation.SLIP_RIGHT, estimation.SLIP_LEFT]] - truth))
         mu_error.append(np.abs(e[..., estimation.MU] - view.mu[:, 1:]))
 
-    run = rollout(scenario, baselines.make(scenario.leader_policy, scenario=scenario),
-                  baselines.make("lpsi_io"), batch_size=episodes, seed=seed, hook=hook)  # fmt: skip
+    rollout(scenario, baselines.make(scenario.leader_policy, scenario=scenario),
+            baselines.make("lpsi_io"), batch_size=episodes, seed=seed, hook=hook)  # fmt: skip
     half = len(mu_error) // 2
     slip = np.median(np.array(slip_error)[half:], axis=(0, 2, 3))
     mu = np.median(np.array(mu_error)[half:], axis=(0, 2))
-    del run
     base = get_mu(scenario, episodes, seed)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     axes[0].scatter(base, slip, s=12)
