@@ -147,8 +147,13 @@ def _load_exported(
     statistics = model_files.read_normalization(stats) if stats.exists() else None
     if statistics is not None:
         model_files.check_normalization(stats, statistics, int(model.observation_space.shape[0]))
+    extra = ()
+    if metadata.get("neighbours"):  # an ES follower that observes its neighbours (train/es.py)
+        from formation_env.neighbours import neighbours
+
+        extra = (neighbours(int(metadata["neighbours"]), compiled=False),)
     try:
-        return LearnedPolicy(model, metadata, statistics, deterministic)
+        return LearnedPolicy(model, metadata, statistics, deterministic, extra)
     except ValueError as error:
         raise ModelFileError(path, str(error)) from None
 

@@ -18,8 +18,9 @@ from gymnasium import spaces
 
 from agents.model_files import ModelFileError
 
-EXPORTED_ALGORITHMS = ("rllib_ppo",)
-"""The ``algo`` values of an exported MLP's sidecar."""
+EXPORTED_ALGORITHMS = ("rllib_ppo", "es")
+"""The ``algo`` values of an exported MLP's sidecar: Ray RLlib's PPO (train/rllib), evolution
+strategies (train/es.py)."""
 
 
 class MLPModel:

@@ -512,12 +512,17 @@ class FormationEpisodes:
         seed: int | None = None,
         mask: np.ndarray | None = None,
         simulator_seed: int | None = None,
+        repeat: int | None = None,
     ) -> np.ndarray:
         """Reset all formations (or the masked ones); ``seed`` reseeds the scenario draws and
         the observation noise (independent streams). ``simulator_seed`` instead seeds the
         simulator's draws directly, as ``BatchSim(seed=simulator_seed)`` does (the evaluator's
-        episodes: train.evaluate)."""
-        if simulator_seed is not None:
+        episodes: train.evaluate). ``repeat = E``: every block of E formations gets the same
+        E episodes (:meth:`BatchSim.reset`)."""
+        if repeat is not None:
+            self.sim.reset(seed=simulator_seed if simulator_seed is not None else seed,
+                           mask=mask, repeat=repeat)  # fmt: skip
+        elif simulator_seed is not None:
             self.sim.reset(seed=simulator_seed, mask=mask)
         elif seed is not None:
             sim_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)

@@ -77,6 +77,10 @@ _TRAINING_RANDOMIZATION = dict(
     position_noise=0.5,
     heading_noise=0.1,
 )
+_TRAINING_ICE = IcePatches(count=(0, 2), radius=(1.0, 3.0), mu=(0.1, 0.25),
+                           region=(5.0, 40.0, -20.0, 20.0))  # fmt: skip
+"""Ice discs of the ``random_ice`` training family: up to two per episode, milder and smaller
+than out_of_family's (μ 0.05–0.15, radius 1.5–4 m, up to three)."""
 _OUT_OF_FAMILY = dict(
     mu_range=(0.12, 1.0),  # training: 0.25-0.8
     leader_speed_range=(0.6, 2.8),  # training: 1.0-2.5
@@ -84,7 +88,7 @@ _OUT_OF_FAMILY = dict(
     position_noise=0.8,
     heading_noise=0.2,
     ice_patches=IcePatches(count=(0, 3), radius=(1.5, 4.0), mu=(0.05, 0.15),
-                           region=(5.0, 40.0, -20.0, 20.0)),  # never in training
+                           region=(5.0, 40.0, -20.0, 20.0)),  # training: random_ice's milder discs
 )  # fmt: skip
 _FAMILY = dict(
     plant="slip",
@@ -125,6 +129,13 @@ def _presets() -> dict[str, Scenario]:
             randomization=Randomization(paths=TRAINING_PATHS, **_TRAINING_RANDOMIZATION),
             **_FAMILY,
         ),
+        "random_ice": Scenario(
+            name="random_ice",
+            randomization=Randomization(
+                paths=TRAINING_PATHS, ice_patches=_TRAINING_ICE, **_TRAINING_RANDOMIZATION
+            ),
+            **_FAMILY,
+        ),
         "held_out": Scenario(
             name="held_out",
             randomization=Randomization(paths=HELD_OUT_PATHS, **_TRAINING_RANDOMIZATION),
@@ -148,6 +159,8 @@ DESCRIPTIONS = {
     "paper_a_case1": "paper A case 1 (A1, A3): 3 kinematic followers, distinct starts, one slot",
     "paper_a_case2": "paper A case 2 (A2): 3 kinematic followers, one start, distinct slots",
     "random": "training family: slip plant; mu 0.25-0.8, leader path, speed, masses, starts drawn",
+    "random_ice": "training family as random, with up to two ice discs (mu 0.1-0.25) drawn "
+    "per reset",
     "held_out": "test family: as random, on a disjoint set of leader paths (evaluate on this)",
     "out_of_family": "generalisation test: path kinds, mu, speeds, masses, formation and ice "
     "patches outside the training family",

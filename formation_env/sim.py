@@ -264,18 +264,37 @@ class BatchSim:
         seed: int | None = None,
         mask: np.ndarray | None = None,
         options: dict | None = None,
+        repeat: int | None = None,
     ) -> None:
         """Reset every formation, or those where ``mask`` (B,) is True (also accepted as
         ``options={"mask": ...}``, Gymnasium style). ``seed`` reseeds the simulator's generator
-        first (the whole batch's draws then follow from it)."""
+        first (the whole batch's draws then follow from it).
+
+        ``repeat = E`` (a whole-batch reset only; E divides B) draws E episodes and gives every
+        block of E formations the same ones: formation k + j·E starts as formation k, with its
+        μ, ice, path, leader speed, masses and start. Several policies (or perturbations of one)
+        then run on identical episodes in one batch — common random numbers, so that their
+        difference carries none of the episodes' own spread (train/es.py)."""
         options = dict(options or {})
         unknown = sorted(set(options) - {"mask"})
         if unknown:
             raise ValueError(f"BatchSim.reset: unknown option(s) {unknown}; valid: ['mask']")
         mask = options.get("mask", mask)
+        if repeat is not None:
+            if mask is not None:
+                raise ValueError("BatchSim.reset: repeat resets the whole batch; got a mask too")
+            if not isinstance(repeat, int | np.integer) or not (
+                1 <= repeat <= self.batch_size and self.batch_size % repeat == 0
+            ):
+                raise ValueError(
+                    f"BatchSim.reset: repeat = {repeat!r} must be a positive integer dividing "
+                    f"the batch size {self.batch_size}"
+                )
         if seed is not None:
             self.rng = np.random.default_rng(seed)
-        if mask is None:
+        if repeat is not None:
+            index = np.arange(int(repeat))
+        elif mask is None:
             index = np.arange(self.batch_size)
         else:
             mask = np.asarray(mask, dtype=bool)
@@ -288,8 +307,10 @@ class BatchSim:
         self.time, self.leader_speed = self.time.copy(), self.leader_speed.copy()
         self.path_index = self.path_index.copy()
         self._randomize(index)
-        self._full_state[index] = 0.0
         states, speeds = self._initial_states(index)
+        if repeat is not None:
+            states, speeds, index = self._repeat_draws(int(repeat), states, speeds)
+        self._full_state[index] = 0.0
         self._full_state[index, :, : self._size] = states
         self._integrals[index] = 0.0
         self.applied_torque[index] = 0.0
@@ -326,6 +347,17 @@ class BatchSim:
                 self.params[index, :, field] = nominal[field] * scale
         if rand.ice_patches is not None:
             self.ice_patches[index] = draw_ice(self.rng, rand.ice_patches, n)
+
+    def _repeat_draws(
+        self, repeat: int, states: np.ndarray, speeds: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Copy the draws of formations [0, repeat) to every later block of ``repeat``."""
+        copies = self.batch_size // repeat
+        for name in ("params", "base_mu", "leader_speed", "path_index", "ice_patches"):
+            array = getattr(self, name)
+            array[repeat:] = np.tile(array[:repeat], (copies - 1,) + (1,) * (array.ndim - 1))
+        tile = (copies,) + (1,) * (states.ndim - 1)
+        return np.tile(states, tile), np.tile(speeds, (copies, 1)), np.arange(self.batch_size)
 
     def _initial_states(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n_reset, R, n) initial states and (n_reset, R) speeds: the leader at its start pose,

@@ -21,8 +21,13 @@ def add_parsers(sub) -> None:
         "--centralised-critic), its defaults RLlibConfig's (train/rllib/config.py); "
         "docs/distributed.md.",
     )  # fmt: skip
-    t.add_argument("--algo", choices=["ppo", "sac", "td3"], default=None,
-                   help=f"the algorithm (default: {d.algo})")  # fmt: skip
+    t.add_argument("--algo", choices=["es", "ppo", "sac", "td3"], default=None,
+                   help="es: the shipped recipe, evolution strategies on paired episodes for a "
+                   "residual on lpsi_kinematic, 10 min (train/es.py); ppo/sac/td3: "
+                   "Stable-Baselines3 (default: es, or the --config file's algo, ppo when it "
+                   "names none)")  # fmt: skip
+    t.add_argument("--minutes", type=float, default=None,
+                   help="wall-clock limit of the run (default: the config's; es: 10)")  # fmt: skip
     t.add_argument(
         "--scenario",
         default=None,
@@ -83,6 +88,12 @@ def add_parsers(sub) -> None:
         help="episode seed (default 20000; training selects checkpoints on 10000, its eval_seed)",
     )
     e.add_argument("--out", default="results/evaluation", help="output folder")
+    e.add_argument(
+        "--reference",
+        default=None,
+        help="the policy the others are compared with episode by episode (paired differences, "
+        "Wilcoxon signed-rank; default: the first of --policies)",
+    )
     e.set_defaults(func=_evaluate)
 
     p = sub.add_parser(
@@ -141,6 +152,46 @@ def _train_rllib(args: argparse.Namespace) -> int:
     return 0
 
 
+def _config_data(filename: str | None) -> dict:
+    if filename is None:
+        return {}
+    text = Path(filename).read_text()
+    if filename.endswith((".yaml", ".yml")):
+        import yaml
+
+        return yaml.safe_load(text) or {}
+    return json.loads(text)
+
+
+def _train_es(args: argparse.Namespace, data: dict) -> int:
+    given = {"--timesteps": args.timesteps, "--num-formations": args.num_formations,
+             "--resume": args.resume}  # fmt: skip
+    refused = [flag for flag, value in given.items() if value not in (None, False)]
+    if refused:
+        raise ValueError(
+            f"{', '.join(refused)}: not with --algo es (it runs for --minutes or its "
+            "config's generations, on pairs x episodes formations: train/es.py)"
+        )
+    from train.es import ESConfig, train
+
+    flags = {
+        "scenario": args.scenario,
+        "seed": args.seed,
+        "out": args.out,
+        "time_limit_minutes": args.minutes,
+        "progress_bar": False if args.no_progress else None,
+    }
+    config = ESConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
+    if args.residual:
+        config.env = {**config.env, "residual": args.residual}
+    summary = train(config)
+    print(json.dumps(summary, indent=2))
+    print(f"wrote {config.out}/es_model.npz (the kept policy; formation evaluate --policies "
+          f"lpsi_kinematic,{config.out}/es_model.npz), final_model.npz, evaluations.json, "
+          "summary.json")  # fmt: skip
+    return 0
+
+
 def _train(args: argparse.Namespace) -> int:
     if args.backend == "rllib":
         return _train_rllib(args)
@@ -149,16 +200,21 @@ def _train(args: argparse.Namespace) -> int:
     rllib_only = [flag for flag, value in given.items() if value not in (None, False)]
     if rllib_only:
         raise ValueError(f"{', '.join(rllib_only)}: only with --backend rllib")
+    data = _config_data(args.config)
+    algo = args.algo or data.get("algo") or ("ppo" if args.config else "es")
+    if algo == "es":
+        return _train_es(args, {**data, "algo": "es"})
     from train.config import TrainConfig
     from train.run import train
 
     flags = {
-        "algo": args.algo,
+        "algo": algo,
         "scenario": args.scenario,
         "timesteps": args.timesteps,
         "num_formations": args.num_formations,
         "seed": args.seed,
         "out": args.out,
+        "time_limit_minutes": args.minutes,
         "progress_bar": False if args.no_progress else None,
     }
     if args.config:
@@ -174,16 +230,23 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from train import report
+    from train import paired, report
     from train.evaluate import evaluate
 
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    reference = args.reference if args.reference is not None else policies[0]
+    if reference not in policies:
+        raise ValueError(f"--reference {reference!r} is not one of --policies {policies}")
     out = Path(args.out)
     for scenario in [s.strip() for s in args.scenarios.split(",") if s.strip()]:
         results = evaluate(policies, scenario, episodes=args.episodes, seed=args.seed)
         folder = out / results["scenario"] if "," in args.scenarios else out
         folder.mkdir(parents=True, exist_ok=True)
         text = report.markdown(results)
+        if len(policies) > 1:
+            results["paired"] = {"reference": reference,
+                                 "policies": paired.paired(results["raw"], reference)}  # fmt: skip
+            text += "\n" + paired.markdown(results["paired"]["policies"], reference)
         (folder / "results.md").write_text(text)
         (folder / "results.json").write_text(json.dumps(report.to_json(results), indent=1))
         written = report.figures(results, folder)
