@@ -25,7 +25,12 @@ strategies (train/es.py)."""
 
 class MLPModel:
     """The SB3-like surface :class:`LearnedPolicy` uses: ``observation_space`` and
-    ``predict(observations (N, n), deterministic) → (actions (N, 2), None)``."""
+    ``predict(observations (N, n), deterministic) → (actions (N, 2), None)``.
+
+    With an ``anchor`` (``anchor_index`` (k,) entries and their ``anchor_value`` (k,)), the
+    output is net(x) − net(x with those entries set to their anchor values): it is exactly 0
+    wherever the anchored entries take those values, whatever the others read (the ES
+    residual's "no correction on the desired formation", train/es.py)."""
 
     def __init__(
         self,
@@ -33,10 +38,16 @@ class MLPModel:
         biases: list[np.ndarray],
         log_std: np.ndarray,
         seed: int | None = None,
+        anchor_index: np.ndarray | None = None,
+        anchor_value: np.ndarray | None = None,
     ) -> None:
         self.weights = [np.asarray(w, dtype=np.float64) for w in weights]
         self.biases = [np.asarray(b, dtype=np.float64) for b in biases]
         self.log_std = np.asarray(log_std, dtype=np.float64)
+        if (anchor_index is None) != (anchor_value is None):
+            raise ValueError("MLPModel: anchor_index and anchor_value come together")
+        self.anchor_index = None if anchor_index is None else np.asarray(anchor_index, np.int64)
+        self.anchor_value = None if anchor_value is None else np.asarray(anchor_value, float)
         inputs = self.weights[0].shape[1]
         self.observation_space = spaces.Box(-np.inf, np.inf, (inputs,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (self.weights[-1].shape[0],), np.float32)
@@ -44,6 +55,13 @@ class MLPModel:
 
     def mean(self, observations: np.ndarray) -> np.ndarray:
         x = np.asarray(observations, dtype=np.float64)
+        if self.anchor_index is None:
+            return self._net(x)
+        anchored = x.copy()
+        anchored[..., self.anchor_index] = self.anchor_value
+        return self._net(x) - self._net(anchored)
+
+    def _net(self, x: np.ndarray) -> np.ndarray:
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
             x = x @ w.T + b
@@ -60,6 +78,8 @@ class MLPModel:
     def save(self, path: Path) -> None:
         arrays = {f"weight_{i}": w for i, w in enumerate(self.weights)}
         arrays |= {f"bias_{i}": b for i, b in enumerate(self.biases)}
+        if self.anchor_index is not None:
+            arrays |= {"anchor_index": self.anchor_index, "anchor_value": self.anchor_value}
         np.savez(path, log_std=self.log_std, **arrays)
 
     @classmethod
@@ -89,4 +109,18 @@ class MLPModel:
             raise ModelFileError(path, f"log_std {log_std.shape} != ({weights[-1].shape[0]},)")
         if not all(np.isfinite(a).all() for a in [*weights, *biases, log_std]):
             raise ModelFileError(path, "holds non-finite weights")
-        return cls(weights, biases, log_std)
+        index, value = arrays.get("anchor_index"), arrays.get("anchor_value")
+        if (index is None) != (value is None):
+            raise ModelFileError(path, "holds only one of anchor_index and anchor_value")
+        if index is not None:
+            inputs = weights[0].shape[1]
+            if (
+                index.ndim != 1 or value.shape != index.shape
+                or not np.issubdtype(index.dtype, np.integer)
+                or not ((0 <= index) & (index < inputs)).all() or not np.isfinite(value).all()
+            ):  # fmt: skip
+                raise ModelFileError(
+                    path, f"anchor_index {index.tolist()} / anchor_value {value.tolist()} are "
+                    f"not entries of the {inputs} inputs with finite values",
+                )  # fmt: skip
+        return cls(weights, biases, log_std, anchor_index=index, anchor_value=value)

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 import agents
+from agents.exported import MLPModel
+from agents.model_files import ModelFileError
 from formation_env.episode import EnvConfig
 from formation_env.presets import get as get_scenario
 from formation_env.reward import RewardWeights
@@ -103,8 +105,8 @@ def test_a_saved_follower_acts_as_the_trainer_scored_it(tmp_path):
         for k, scenario in enumerate([base, base.replace(**NARROW)])
     ]
     # the trainer's number for the final θ (float32 observations in the loaded policy)
-    assert np.mean(scored) == pytest.approx(history[-1]["procrustes"], rel=1e-4)
-    assert history[-1]["procrustes"] != history[0]["procrustes"]  # σ = 0.5 moved it
+    assert np.mean(scored) == pytest.approx(history[-1]["procrustes_mean"], rel=1e-4)
+    assert history[-1]["procrustes_mean"] != history[0]["procrustes_mean"]  # σ = 0.5 moved it
 
 
 def test_config_errors_name_the_field():
@@ -185,7 +187,7 @@ def test_seeing_the_neighbours_makes_collisions_avoidable(tmp_path):
             scenario=scenario, formations=(), episode_length=None, hidden=(16,), pairs=8,
             episodes=16, generations=100, sigma=0.05, learning_rate=0.03,
             validation_episodes=128, validation_every=100, out=str(tmp_path / f"k{k}"),
-            progress_bar=False, time_limit_minutes=None, neighbours=k,
+            progress_bar=False, time_limit_minutes=None, neighbours=k, anchored=False,
             env={"action_type": "unicycle", "residual": "lpsi_kinematic", "residual_scale": 0.5},
         )  # fmt: skip
         train(config)
@@ -198,3 +200,23 @@ def test_seeing_the_neighbours_makes_collisions_avoidable(tmp_path):
     assert [t.name for t in policy.extra_observations] == ["neighbour"]
     seen = run_episodes(policy, get_scenario(scenario), 128, seed=ESConfig().validation_seed)
     assert seen["broken"].mean() == pytest.approx(broken[1][1])
+
+
+def test_an_anchored_residual_is_zero_on_the_anchor_and_survives_export(tmp_path):
+    population = MLPPopulation(5, (6,))
+    rng = np.random.default_rng(3)
+    theta = rng.normal(size=(2, population.size))
+    population.anchor = np.array([0, 2]), np.array([0.5, -1.0])
+    x = rng.normal(size=(2, 7, 5))
+    on_anchor = x.copy()
+    on_anchor[..., [0, 2]] = [0.5, -1.0]
+    assert np.abs(population.forward(theta, on_anchor)).max() < 1e-12  # whatever the rest
+    assert np.abs(population.forward(theta, x)).min() > 0
+    model = population.export(theta[1])
+    model.save(tmp_path / "m.npz")
+    loaded = MLPModel.load(tmp_path / "m.npz")
+    np.testing.assert_allclose(loaded.predict(x[1])[0], population.forward(theta, x)[1])
+    np.savez(tmp_path / "bad.npz", **{k: v for k, v in np.load(tmp_path / "m.npz").items()
+                                      if k != "anchor_value"})  # fmt: skip
+    with pytest.raises(ModelFileError, match="only one of anchor_index and anchor_value"):
+        MLPModel.load(tmp_path / "bad.npz")

@@ -38,6 +38,8 @@ def test_policy_labels_shorten_model_paths_only():
     assert labels[MODEL] == "ppo_unicycle (learned)"
     assert labels["runs/sac_residual_lpsi_io/best_model.zip"] == "sac_residual_lpsi_io (learned)"
     assert labels["runs/a/checkpoints/model_2000.zip"] == "a/model_2000 (learned)"
+    exported = report.policy_labels(["agents/pretrained/es_residual.npz", "runs/es/es_model.npz"])
+    assert list(exported.values()) == ["es_residual (learned)", "es (learned)"]
     both = report.policy_labels(["runs/b/best_model.zip", "runs/c/best_model.zip"])
     assert sorted(both.values()) == ["b (learned)", "c (learned)"]
     clash = report.policy_labels(["runs/b/best_model.zip", "other/b/best_model.zip"])

@@ -236,3 +236,27 @@ def test_shipped_model_beats_lpsi_io_on_slippery_held_out_ground():
     np.testing.assert_array_equal(learned["mu"], classical["mu"])  # the same episodes
     assert learned["procrustes_mean"].mean() < 0.5 * classical["procrustes_mean"].mean()
     assert learned["broken"].sum() <= classical["broken"].sum()
+
+
+def test_shipped_es_follower_beats_lpsi_kinematic_on_slippery_held_out_ground():
+    """agents/pretrained/es_residual_lpsi_kinematic.npz (docs/training.md) vs the strongest
+    classical law, on 32 fixed slippery held-out episodes (measured: better on 27 of 32,
+    Wilcoxon p = 0.001, mean 0.117 vs 0.121 m, none broken)."""
+    import dataclasses
+    from pathlib import Path
+
+    import baselines
+    from train.paired import compare
+
+    shipped = Path(agents.__file__).parent / "pretrained" / "es_residual_lpsi_kinematic.npz"
+    held_out = get("held_out")
+    slippery = held_out.replace(
+        randomization=dataclasses.replace(held_out.randomization, mu_range=(0.25, 0.4))
+    )
+    learned = run_episodes(agents.load(shipped), slippery, episodes=32, seed=30_000)
+    classical = run_episodes(baselines.make("lpsi_kinematic"), slippery, episodes=32, seed=30_000)
+    np.testing.assert_array_equal(learned["mu"], classical["mu"])  # the same episodes
+    paired = compare(classical["procrustes_mean"], learned["procrustes_mean"])
+    assert paired["better_share"] >= 0.75 and paired["wilcoxon_p"] < 0.01
+    assert learned["procrustes_mean"].mean() < classical["procrustes_mean"].mean()
+    assert learned["broken"].sum() <= classical["broken"].sum()

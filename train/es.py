@@ -35,6 +35,9 @@ import numpy as np
 
 from formation_env.episode import EnvConfig, FormationEpisodes, resolve
 
+ANCHORED_FIELDS = ("distance_error", "bearing_error", "distance_rate", "bearing_rate")
+"""The observation entries that are 0 on the desired formation (its anchor)."""
+
 TRAINING_FORMATIONS: tuple[dict[str, Any], ...] = (
     {},  # the scenario's own V: l_d = 5 m, ψ_d = ±3π/4, starts near the slots
     {"desired_distance": (4.0, 6.0), "desired_bearing": (2.2, -2.7),
@@ -72,6 +75,14 @@ class ESConfig:
     """Sub-families of the training scenario: each entry is a set of Scenario overrides
     (formation shape, starts), scored with ``episodes`` episodes per member; () trains on the
     scenario alone. :data:`TRAINING_FORMATIONS` is the default recipe's."""
+    physics_dt: float | None = 0.002
+    """The training runs' physics step, s (None: the scenario's). 2 ms instead of the
+    families' 1 ms makes a generation 1.6x faster; per held-out episode the time-averaged d_P
+    of lpsi_kinematic moves by 0.04 % (median; at most 3.4 mm). Evaluation keeps 1 ms."""
+    anchored: bool = True
+    """The residual vanishes on the desired formation: net(x) − net(x with e_l, e_ψ and their
+    rates at 0), so the baseline's equilibrium is kept exactly (a free MLP leaves a steady
+    2–4 cm offset there: docs/training.md) and the network shapes the transients only."""
     neighbours: int = 0
     """Observe the k nearest other robots (:func:`formation_env.neighbours.neighbours`; 0:
     not). The saved follower records k and rebuilds the term when it is loaded."""
@@ -119,7 +130,7 @@ class ESConfig:
             isinstance(self.neighbours, int) and 0 <= self.neighbours <= 64
         ):
             raise ValueError(f"ESConfig.neighbours = {self.neighbours!r} must be in [0, 64]")
-        for name in ("episode_length", "time_limit_minutes"):
+        for name in ("episode_length", "time_limit_minutes", "physics_dt"):
             value = getattr(self, name)
             if value is not None and not (isinstance(value, int | float) and value > 0):
                 raise ValueError(f"ESConfig.{name} = {value!r} must be positive (or None)")
@@ -139,12 +150,15 @@ class ESConfig:
 
 
 class MLPPopulation:
-    """Parameter vectors θ (M, P) of one MLP shape, run as M networks at once."""
+    """Parameter vectors θ (M, P) of one MLP shape, run as M networks at once. With an
+    anchor (entries and values), a member's output is net(x) − net(x anchored): zero where
+    those entries take those values (:class:`agents.exported.MLPModel`)."""
 
     def __init__(self, inputs: int, hidden: tuple[int, ...], outputs: int = 2) -> None:
         sizes = [inputs, *hidden, outputs]
         self.shapes = [(sizes[i + 1], sizes[i]) for i in range(len(sizes) - 1)]  # (out, in)
         self.size = sum(o * i + o for o, i in self.shapes)
+        self.anchor: tuple[np.ndarray, np.ndarray] | None = None
 
     def initial(self, rng: np.random.Generator) -> np.ndarray:
         """Hidden layers N(0, 1/fan_in), zero biases, a ZERO output layer (action 0)."""
@@ -168,6 +182,14 @@ class MLPPopulation:
     def forward(self, theta: np.ndarray, x: np.ndarray) -> np.ndarray:
         """x (M, N, inputs) → (M, N, outputs): member m's network on its rows."""
         layers = self.layers(theta)
+        if self.anchor is None:
+            return self._net(layers, x)
+        anchored = x.copy()
+        anchored[..., self.anchor[0]] = self.anchor[1]
+        return self._net(layers, x) - self._net(layers, anchored)
+
+    @staticmethod
+    def _net(layers: list[tuple[np.ndarray, np.ndarray]], x: np.ndarray) -> np.ndarray:
         for k, (w, b) in enumerate(layers):
             x = np.matmul(x, w.transpose(0, 2, 1)) + b[:, None, :]
             if k < len(layers) - 1:
@@ -179,8 +201,10 @@ class MLPPopulation:
         from agents.exported import MLPModel
 
         layers = self.layers(theta[None])
+        index, value = self.anchor if self.anchor is not None else (None, None)
         return MLPModel([w[0] for w, _ in layers], [b[0] for _, b in layers],
-                        np.full(self.shapes[-1][0], -20.0))  # fmt: skip
+                        np.full(self.shapes[-1][0], -20.0), anchor_index=index,
+                        anchor_value=value)  # fmt: skip
 
 
 def centred_ranks(values: np.ndarray) -> np.ndarray:
@@ -286,6 +310,9 @@ def train(config: ESConfig) -> dict[str, Any]:
 
         overrides["extra_observations"] = (neighbours(config.neighbours),)
     scenario, env_config = resolve(config.scenario, overrides)
+    if config.physics_dt is not None and scenario.plant != "kinematic":
+        sim = dataclasses.replace(scenario.sim, physics_dt=float(config.physics_dt))
+        scenario = scenario.replace(sim=sim)
     if env_config.residual is None:
         raise ValueError("ESConfig.env must name a residual baseline (env: {residual: NAME})")
     scenarios = [resolve(scenario, dict(f))[0] for f in config.formations] or [scenario]
@@ -303,7 +330,13 @@ def train(config: ESConfig) -> dict[str, Any]:
     mean, var = seen.mean(axis=0), seen.var(axis=0)
     std = np.sqrt(var + 1e-8)  # as agents.policy.Normalization applies it
     normalization = (mean, std)
-    history = [{"generation": 0, "seconds": 0.0, **_row(first)}]
+    if config.anchored:
+        names = [f.name for f in train_run.episodes.fields]
+        index = np.array([names.index(n) for n in ANCHORED_FIELDS])
+        population.anchor = index, np.clip((0.0 - mean[index]) / std[index], -10.0, 10.0)
+    per_generation = members * config.episodes * train_run.steps * len(scenarios)
+    per_generation *= train_run.episodes.num_followers  # env steps, in follower slots
+    history = [{"generation": 0, "timesteps": 0, "seconds": 0.0, **_row(first)}]
     best, best_theta = first["reward"][0], theta.copy()
 
     adam_m, adam_v = np.zeros_like(theta), np.zeros_like(theta)
@@ -328,7 +361,8 @@ def train(config: ESConfig) -> dict[str, Any]:
         if generation % config.validation_every == 0 or last:
             check = check_run.returns(population, theta[None], normalization,
                                       config.validation_seed)  # fmt: skip
-            history.append({"generation": generation, "seconds": seconds, **_row(check)})
+            history.append({"generation": generation, "timesteps": generation * per_generation,
+                            "seconds": seconds, **_row(check)})  # fmt: skip
             if check["reward"][0] > best:
                 best, best_theta = check["reward"][0], theta.copy()
             if bar is not None:
@@ -361,11 +395,14 @@ def train(config: ESConfig) -> dict[str, Any]:
         "share_policy": spent["policy"] / seconds,
         "baseline_validation": history[0],
         "kept_validation_reward": float(best),
-        "env_steps": generation * members * config.episodes * train_run.steps
-        * len(scenarios) * train_run.episodes.num_followers,
+        "env_steps": generation * per_generation,
     }  # fmt: skip
     (out / "evaluations.json").write_text(json.dumps(history, indent=2))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    from train import report
+
+    baseline = {str(env_config.residual): history[0]["procrustes_mean"]}
+    report.learning_curve({out.name or "es": out}, out / "learning_curve.png", baseline)
     return summary
 
 
@@ -389,7 +426,9 @@ class _Recorded:
 
 
 def _row(result: dict[str, np.ndarray]) -> dict[str, float]:
-    return {k: float(result[k][0]) for k in ("reward", "broken", "procrustes")}
+    """A validation result as evaluations.json keeps it (the keys SB3 runs write too)."""
+    return {"procrustes_mean": float(result["procrustes"][0]),
+            "broken": float(result["broken"][0]), "reward": float(result["reward"][0])}  # fmt: skip
 
 
 class _Progress:

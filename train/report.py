@@ -54,19 +54,19 @@ def markdown(results: dict[str, Any]) -> str:
     return "\n".join(parts) + "\n"
 
 
-GENERIC_STEMS = ("best_model", "final_model", "model")
+GENERIC_STEMS = ("best_model", "final_model", "model", "es_model")
 """Model file names that say nothing: their folder (the run) names the policy instead."""
 MU_BIN_COUNT = 6
 """Equal-width μ bins of metric_vs_mu.png."""
 
 
 def _is_model_path(name: str) -> bool:
-    return name.endswith(".zip") or "/" in name or "\\" in name
+    return name.endswith((".zip", ".npz")) or "/" in name or "\\" in name
 
 
 def _model_label(name: str, with_folder: bool = False) -> str:
     path = PurePath(name.replace("\\", "/"))
-    stem = path.stem if path.suffix == ".zip" else path.name
+    stem = path.stem if path.suffix in (".zip", ".npz") else path.name
     folder = path.parent
     if folder.name == "checkpoints":  # RUN/checkpoints/model_<timesteps>.zip
         folder, with_folder = folder.parent, True
@@ -232,9 +232,9 @@ def learning_curve(runs: dict[str, Path], out: Path, baselines: dict[str, float]
     for name, value in (baselines or {}).items():
         left.axhline(value, ls="--", lw=1, color="grey", label=f"{name} ({value:.3g} m)")
     left.set_xlabel("timesteps (follower slots)")
-    left.set_ylabel("held-out mean d_P (m)")
+    left.set_ylabel("evaluation mean d_P (m)")
     right.set_xlabel("timesteps (follower slots)")
-    right.set_ylabel("held-out episodes that broke formation (%)")
+    right.set_ylabel("evaluation episodes that broke formation (%)")
     left.set_yscale("log")
     for ax in (left, right):
         ax.grid(alpha=0.3, which="both")
