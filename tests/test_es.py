@@ -143,10 +143,15 @@ def test_a_short_run_improves_on_its_baseline(tmp_path):
     assert history[-1]["broken"] == 0.0
 
 
-def test_cli_trains_es_from_a_config_and_refuses_its_sb3_flags(tmp_path, capsys):
+def test_cli_trains_es_from_a_config_and_refuses_its_sb3_flags(tmp_path, capsys, monkeypatch):
+    import sys
+
     import yaml
 
     from train.command import main
+
+    for library in ("torch", "stable_baselines3"):  # ES needs neither: the core install runs it
+        monkeypatch.setitem(sys.modules, library, None)
 
     config = {"algo": "es", "scenario": "random", "formations": [], "episode_length": 2.0,
               "hidden": [4], "pairs": 1, "episodes": 2, "generations": 2,
@@ -220,3 +225,23 @@ def test_an_anchored_residual_is_zero_on_the_anchor_and_survives_export(tmp_path
                                       if k != "anchor_value"})  # fmt: skip
     with pytest.raises(ModelFileError, match="only one of anchor_index and anchor_value"):
         MLPModel.load(tmp_path / "bad.npz")
+
+
+def test_the_first_generation_explores_near_the_baseline():
+    """θ₀ ± σε at the default σ on seeded episodes: every member's reward within 25 % of the
+    law's, their mean within 6 % (measured: at most 13 %, mean -2.6 %)."""
+    sigma = ESConfig().sigma
+    scenario = get_scenario("random").replace(episode_length=6.0)
+    paired = PairedEpisodes(scenario, RESIDUAL, members=9, episodes=8)
+    population = MLPPopulation(paired.run.observation_size, (32, 32))
+    rng = np.random.default_rng(0)
+    start = population.initial(rng)
+    seen = paired.returns(population, np.stack([start] * 9), (0.0, 1.0), seed=4, record=True)
+    statistics = seen["observations"].mean(0), np.sqrt(seen["observations"].var(0) + 1e-8)
+    noise = rng.standard_normal((4, population.size))
+    thetas = np.concatenate([start[None], start + sigma * noise, start - sigma * noise])
+    reward = paired.returns(population, thetas, statistics, seed=4)["reward"]
+    assert reward[0] == pytest.approx(seen["reward"][0])  # θ₀ is the law
+    relative = (reward[1:] - reward[0]) / abs(reward[0])
+    assert np.abs(relative).max() < 0.25 and abs(relative.mean()) < 0.06
+    assert np.abs(relative).max() > 0.005  # the perturbations do act

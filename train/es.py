@@ -366,7 +366,7 @@ def train(config: ESConfig) -> dict[str, Any]:
             if check["reward"][0] > best:
                 best, best_theta = check["reward"][0], theta.copy()
             if bar is not None:
-                bar.set_postfix(reward=f"{check['reward'][0]:.4f}",
+                bar.set_postfix(generation=generation, reward=f"{check['reward'][0]:.4f}",
                                 d_P=f"{check['procrustes'][0]:.3f}")  # fmt: skip
         if bar is not None:
             bar.update(time.perf_counter() - start)
@@ -440,10 +440,11 @@ class _Progress:
 
         self.limit = config.time_limit_minutes
         if self.limit is not None:
-            total, unit = round(60 * self.limit), "s"
+            layout = "{desc}: {percentage:3.0f}%|{bar}| {n}/{total} s [{elapsed}{postfix}]"
+            self.bar = tqdm(total=round(60 * self.limit), desc="es", bar_format=layout)
         else:
-            total, unit = config.generations, "generation"
-        self.bar, self.done = tqdm(total=total, desc="es", unit=unit), 0
+            self.bar = tqdm(total=config.generations, desc="es", unit="generation")
+        self.done = 0
 
     def update(self, seconds: float) -> None:
         if self.limit is None:
