@@ -87,6 +87,16 @@ def test_the_start_scores_what_the_baseline_scores_on_the_same_episodes():
 NARROW = {"desired_distance": (3.0, 3.0), "desired_bearing": (2.8, -2.8)}
 
 
+def test_unpaired_members_get_their_own_episodes():
+    scenario = get_scenario("random").replace(episode_length=1.0)
+    paired = PairedEpisodes(scenario, RESIDUAL, members=3, episodes=2)
+    population = MLPPopulation(paired.run.observation_size, (4,))
+    same = np.stack([population.initial(np.random.default_rng(0))] * 3)
+    together = paired.returns(population, same, (0.0, 1.0), seed=5)["reward"]
+    apart = paired.returns(population, same, (0.0, 1.0), seed=5, paired=False)["reward"]
+    assert len(set(together.tolist())) == 1 and len(set(apart.tolist())) == 3
+
+
 def test_a_saved_follower_acts_as_the_trainer_scored_it(tmp_path):
     config = ESConfig(
         scenario="random", formations=({}, NARROW), episode_length=3.0, hidden=(8,), pairs=2,

@@ -79,6 +79,9 @@ class ESConfig:
     """The training runs' physics step, s (None: the scenario's). 2 ms instead of the
     families' 1 ms makes a generation 1.6x faster; per held-out episode the time-averaged d_P
     of lpsi_kinematic moves by 0.04 % (median; at most 3.4 mm). Evaluation keeps 1 ms."""
+    paired: bool = True
+    """Score every member on the same episodes (common random numbers). False gives every
+    member its own episodes: the ablation of docs/training.md ("Why residual PPO failed")."""
     anchored: bool = True
     """The residual vanishes on the desired formation: net(x) − net(x with e_l, e_ψ and their
     rates at 0), so the baseline's equilibrium is kept exactly (a free MLP leaves a steady
@@ -284,8 +287,9 @@ class Families:
         self.observation_size, self.episodes = first.observation_size, first
 
     def returns(self, population: MLPPopulation, theta: np.ndarray, normalization: Any,
-                seed: int, record: bool = False) -> dict[str, np.ndarray]:  # fmt: skip
-        results = [r.returns(population, theta, normalization, seed + k, record)
+                seed: int, record: bool = False,
+                paired: bool = True) -> dict[str, np.ndarray]:  # fmt: skip
+        results = [r.returns(population, theta, normalization, seed + k, record, paired)
                    for k, r in enumerate(self.runs)]  # fmt: skip
         out = {key: np.mean([r[key] for r in results], axis=0)
                for key in ("reward", "broken", "procrustes")}  # fmt: skip
@@ -346,7 +350,8 @@ def train(config: ESConfig) -> dict[str, Any]:
         noise = rng.standard_normal((config.pairs, population.size))
         thetas = np.concatenate([theta + config.sigma * noise, theta - config.sigma * noise])
         seed = int(rng.integers(2**31 - 1))
-        scores = train_run.returns(population, thetas, normalization, seed)["reward"]
+        scores = train_run.returns(population, thetas, normalization, seed,
+                                   paired=config.paired)["reward"]  # fmt: skip
         shaped = centred_ranks(scores)
         gradient = (shaped[: config.pairs] - shaped[config.pairs :]) @ noise
         gradient /= 2 * config.pairs * config.sigma
