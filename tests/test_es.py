@@ -255,3 +255,21 @@ def test_the_first_generation_explores_near_the_baseline():
     relative = (reward[1:] - reward[0]) / abs(reward[0])
     assert np.abs(relative).max() < 0.25 and abs(relative.mean()) < 0.06
     assert np.abs(relative).max() > 0.005  # the perturbations do act
+
+
+def test_worker_processes_change_nothing_but_the_speed(tmp_path):
+    histories = {}
+    for workers in (1, 2):
+        config = ESConfig(
+            scenario="random", formations=({}, NARROW), episode_length=1.0, hidden=(4,),
+            pairs=2, episodes=2, generations=2, validation_episodes=2, validation_every=1,
+            out=str(tmp_path / f"w{workers}"), progress_bar=False, time_limit_minutes=None,
+            workers=workers,
+        )  # fmt: skip
+        train(config)
+        history = json.loads((tmp_path / f"w{workers}" / "evaluations.json").read_text())
+        histories[workers] = [(row["reward"], row["procrustes_mean"]) for row in history]
+    assert histories[1] == histories[2]  # the same members on the same episodes, bit for bit
+    assert histories[1][-1] != histories[1][0]
+    with pytest.raises(ValueError, match="ESConfig.workers = 3 must be a positive integer"):
+        ESConfig(pairs=2, workers=3)

@@ -79,6 +79,10 @@ class ESConfig:
     """The training runs' physics step, s (None: the scenario's). 2 ms instead of the
     families' 1 ms makes a generation 1.6x faster; per held-out episode the time-averaged d_P
     of lpsi_kinematic moves by 0.04 % (median; at most 3.4 mm). Evaluation keeps 1 ms."""
+    workers: int = 1
+    """Processes scoring the population: this one and ``workers − 1`` others
+    (train/es_workers.py), each simulating an equal share of the members on the same
+    episodes. One run leaves the second core idle during its serial Python work."""
     paired: bool = True
     """Score every member on the same episodes (common random numbers). False gives every
     member its own episodes: the ablation of docs/training.md ("Why residual PPO failed")."""
@@ -129,6 +133,14 @@ class ESConfig:
         self.hidden = tuple(self.hidden)
         if not self.hidden or not all(isinstance(h, int) and h >= 1 for h in self.hidden):
             raise ValueError(f"ESConfig.hidden = {self.hidden!r} must be positive layer sizes")
+        if isinstance(self.workers, bool) or not (
+            isinstance(self.workers, int) and self.workers >= 1
+            and (2 * self.pairs) % self.workers == 0
+        ):  # fmt: skip
+            raise ValueError(
+                f"ESConfig.workers = {self.workers!r} must be a positive integer dividing the "
+                f"population of 2 x pairs = {2 * self.pairs}"
+            )
         if isinstance(self.neighbours, bool) or not (
             isinstance(self.neighbours, int) and 0 <= self.neighbours <= 64
         ):
@@ -298,14 +310,8 @@ class Families:
         return out
 
 
-def train(config: ESConfig) -> dict[str, Any]:
-    """Run ES; writes OUT/es_model.npz (+ .policy.json, .normalization.npz; the policy kept on
-    the validation episodes), OUT/final_model.npz, OUT/evaluations.json, OUT/summary.json."""
-    from agents.policy import Normalization
-    from train.metadata import env_metadata
-
-    out = Path(config.out)
-    out.mkdir(parents=True, exist_ok=True)
+def training_families(config: ESConfig) -> tuple[list[Any], EnvConfig]:
+    """The training scenarios (one per formation) and the env options of ``config``."""
     overrides = dict(config.env)
     if config.episode_length is not None:
         overrides["episode_length"] = float(config.episode_length)
@@ -319,10 +325,27 @@ def train(config: ESConfig) -> dict[str, Any]:
         scenario = scenario.replace(sim=sim)
     if env_config.residual is None:
         raise ValueError("ESConfig.env must name a residual baseline (env: {residual: NAME})")
-    scenarios = [resolve(scenario, dict(f))[0] for f in config.formations] or [scenario]
+    return [resolve(scenario, dict(f))[0] for f in config.formations] or [scenario], env_config
+
+
+def train(config: ESConfig) -> dict[str, Any]:
+    """Run ES; writes OUT/es_model.npz (+ .policy.json, .normalization.npz; the policy kept on
+    the validation episodes), OUT/final_model.npz, OUT/evaluations.json, OUT/summary.json."""
+    from agents.policy import Normalization
+    from train.metadata import env_metadata
+
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenarios, env_config = training_families(config)
     rng = np.random.default_rng(config.seed)
     members = 2 * config.pairs
-    train_run = Families(scenarios, env_config, members, config.episodes)
+    pool = None
+    if config.workers > 1:
+        from train.es_workers import WorkerPool
+
+        pool = WorkerPool(config, members // config.workers)
+    own = members // config.workers  # the members this process scores
+    train_run = Families(scenarios, env_config, own, config.episodes)
     check_run = Families(scenarios, env_config, 1, config.validation_episodes)
     population = MLPPopulation(train_run.observation_size, config.hidden)
     theta = population.initial(rng)
@@ -346,39 +369,51 @@ def train(config: ESConfig) -> dict[str, Any]:
     adam_m, adam_v = np.zeros_like(theta), np.zeros_like(theta)
     bar = _bar(config)
     generation = 0
-    for generation in range(1, config.generations + 1):
-        noise = rng.standard_normal((config.pairs, population.size))
-        thetas = np.concatenate([theta + config.sigma * noise, theta - config.sigma * noise])
-        seed = int(rng.integers(2**31 - 1))
-        scores = train_run.returns(population, thetas, normalization, seed,
-                                   paired=config.paired)["reward"]  # fmt: skip
-        shaped = centred_ranks(scores)
-        gradient = (shaped[: config.pairs] - shaped[config.pairs :]) @ noise
-        gradient /= 2 * config.pairs * config.sigma
-        gradient -= config.weight_decay * theta
-        adam_m = 0.9 * adam_m + 0.1 * gradient
-        adam_v = 0.999 * adam_v + 0.001 * gradient**2
-        step = adam_m / (1 - 0.9**generation) / (np.sqrt(adam_v / (1 - 0.999**generation)) + 1e-8)
-        theta = theta + config.learning_rate * step  # ascent: higher reward
-        seconds = time.perf_counter() - start
-        over = config.time_limit_minutes is not None and seconds > 60 * config.time_limit_minutes
-        last = generation == config.generations or over
-        if generation % config.validation_every == 0 or last:
-            check = check_run.returns(population, theta[None], normalization,
-                                      config.validation_seed)  # fmt: skip
-            history.append({"generation": generation, "timesteps": generation * per_generation,
-                            "seconds": seconds, **_row(check)})  # fmt: skip
-            if check["reward"][0] > best:
-                best, best_theta = check["reward"][0], theta.copy()
+    try:
+        for generation in range(1, config.generations + 1):
+            noise = rng.standard_normal((config.pairs, population.size))
+            thetas = np.concatenate([theta + config.sigma * noise, theta - config.sigma * noise])
+            seed = int(rng.integers(2**31 - 1))
+            if pool is not None:  # the other processes' members first go out, then ours run
+                pool.submit(thetas[own:], normalization, population.anchor, seed, config.paired)
+            scores = train_run.returns(population, thetas[:own], normalization, seed,
+                                       paired=config.paired)["reward"]  # fmt: skip
+            if pool is not None:
+                scores = np.concatenate([scores, pool.collect()])
+            shaped = centred_ranks(scores)
+            gradient = (shaped[: config.pairs] - shaped[config.pairs :]) @ noise
+            gradient /= 2 * config.pairs * config.sigma
+            gradient -= config.weight_decay * theta
+            adam_m = 0.9 * adam_m + 0.1 * gradient
+            adam_v = 0.999 * adam_v + 0.001 * gradient**2
+            step = (
+                adam_m / (1 - 0.9**generation) / (np.sqrt(adam_v / (1 - 0.999**generation)) + 1e-8)
+            )
+            theta = theta + config.learning_rate * step  # ascent: higher reward
+            seconds = time.perf_counter() - start
+            over = (
+                config.time_limit_minutes is not None and seconds > 60 * config.time_limit_minutes
+            )
+            last = generation == config.generations or over
+            if generation % config.validation_every == 0 or last:
+                check = check_run.returns(population, theta[None], normalization,
+                                          config.validation_seed)  # fmt: skip
+                history.append({"generation": generation, "timesteps": generation * per_generation,
+                                "seconds": seconds, **_row(check)})  # fmt: skip
+                if check["reward"][0] > best:
+                    best, best_theta = check["reward"][0], theta.copy()
+                if bar is not None:
+                    bar.set_postfix(generation=generation, reward=f"{check['reward'][0]:.4f}",
+                                    d_P=f"{check['procrustes'][0]:.3f}")  # fmt: skip
             if bar is not None:
-                bar.set_postfix(generation=generation, reward=f"{check['reward'][0]:.4f}",
-                                d_P=f"{check['procrustes'][0]:.3f}")  # fmt: skip
+                bar.update(time.perf_counter() - start)
+            if over:
+                break
+    finally:
         if bar is not None:
-            bar.update(time.perf_counter() - start)
-        if over:
-            break
-    if bar is not None:
-        bar.close()
+            bar.close()
+        if pool is not None:
+            pool.close()
 
     metadata = env_metadata("es", train_run.episodes, _Recorded(config))
     metadata["es"] = {k: v for k, v in dataclasses.asdict(config).items() if k != "env"}
