@@ -144,6 +144,11 @@ def _load_exported(
             info, f"says algo {metadata['algo']!r}; an exported MLP is one of {EXPORTED_ALGORITHMS}"
         )
     model = MLPModel.load(path)
+    if metadata.get("normalize_observations") and not stats.exists():
+        raise ModelFileError(
+            stats, f"is missing: {info.name} says {path.name} was trained on normalised "
+            "observations, and without their statistics it would act on wrongly scaled inputs",
+        )  # fmt: skip
     statistics = model_files.read_normalization(stats) if stats.exists() else None
     if statistics is not None:
         model_files.check_normalization(stats, statistics, int(model.observation_space.shape[0]))

@@ -31,6 +31,10 @@ class Policy:
     requires: ClassVar[dict[str, Any]] = {}
     paired_leader: ClassVar[str | None] = None
     """The leader law the source paper runs with this follower law (``--leader paired``)."""
+    stochastic: ClassVar[bool] = False
+    """True when the law draws random numbers of its own (simulated sensor noise): two
+    formations in the same state then get different commands (train/es.py refuses it as a
+    residual baseline, its paired episodes would not be the same)."""
 
     def check_plant(self, plant: str, scenario: str | None = None) -> None:
         """``ValueError`` naming the policy, the plant (and the ``scenario`` that has it, when

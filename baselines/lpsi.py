@@ -213,6 +213,7 @@ class LPsiSlipEstimated(LPsiSlip):
 
     name = "lpsi_slip_estimated"
     description = "l-psi input-output linearisation, third order, slip and mu estimated online"
+    stochastic = True  # its estimator draws the sensors' noise
     requires = {"model": "slip"}
 
     def __init__(

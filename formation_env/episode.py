@@ -518,18 +518,16 @@ class FormationEpisodes:
         the observation noise (independent streams). ``simulator_seed`` instead seeds the
         simulator's draws directly, as ``BatchSim(seed=simulator_seed)`` does (the evaluator's
         episodes: train.evaluate). ``repeat = E``: every block of E formations gets the same
-        E episodes (:meth:`BatchSim.reset`)."""
-        if repeat is not None:
-            self.sim.reset(seed=simulator_seed if simulator_seed is not None else seed,
-                           mask=mask, repeat=repeat)  # fmt: skip
-        elif simulator_seed is not None:
-            self.sim.reset(seed=simulator_seed, mask=mask)
+        E episodes (:meth:`BatchSim.reset`); the observation noise, if any, is still drawn per
+        formation."""
+        if simulator_seed is not None:
+            self.sim.reset(seed=simulator_seed, mask=mask, repeat=repeat)
         elif seed is not None:
             sim_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
-            self.sim.reset(seed=int(sim_seed.generate_state(1)[0]), mask=mask)
+            self.sim.reset(seed=int(sim_seed.generate_state(1)[0]), mask=mask, repeat=repeat)
             self._noise = np.random.default_rng(noise_seed)
         else:
-            self.sim.reset(mask=mask)
+            self.sim.reset(mask=mask, repeat=repeat)
         self.view = formation_view(self.sim)
         self.leader.reset(self.view, mask)
         for policy in (self.teammates, self.residual):

@@ -15,7 +15,14 @@ from formation_env.presets import get as get_scenario
 from formation_env.reward import RewardWeights
 from formation_env.scenario import Randomization
 from formation_env.sim import BatchSim
-from train.es import ESConfig, MLPPopulation, PairedEpisodes, centred_ranks, train
+from train.es import (
+    ESConfig,
+    MLPPopulation,
+    PairedEpisodes,
+    centred_ranks,
+    train,
+    training_families,
+)
 from train.evaluate import run_episodes
 
 RESIDUAL = EnvConfig(action_type="unicycle", slip_signals=True, residual="lpsi_kinematic",
@@ -109,6 +116,7 @@ def test_a_saved_follower_acts_as_the_trainer_scored_it(tmp_path):
     assert [row["generation"] for row in history] == [0, 1, 2, 3]
     policy = agents.load(tmp_path / "final_model.npz")
     assert policy.metadata["algo"] == "es" and policy.residual is not None
+    assert "out" not in policy.metadata["es"]  # where it was written is not the model's
     base = get_scenario("random").replace(episode_length=3.0)
     scored = [  # formation k's validation episodes are those of seed validation_seed + k
         run_episodes(policy, scenario, 6, seed=config.validation_seed + k)["procrustes_mean"]
@@ -126,6 +134,11 @@ def test_config_errors_name_the_field():
         ESConfig.from_dict({"algo": "es", "pair": 3})
     with pytest.raises(ValueError, match="ESConfig.sigma"):
         ESConfig(sigma=-1.0)
+    # noise drawn per formation would give the members of a pair different episodes
+    with pytest.raises(ValueError, match="observation_noise: the noise is drawn per formation"):
+        training_families(ESConfig(env={**ESConfig().env, "observation_noise": 0.01}))
+    with pytest.raises(ValueError, match="residual 'lpsi_slip_estimated' .draws its own"):
+        training_families(ESConfig(env={"residual": "lpsi_slip_estimated"}))
     assert ESConfig.from_dict({"formations": [NARROW]}).formations == (NARROW,)
 
 
@@ -174,6 +187,10 @@ def test_cli_trains_es_from_a_config_and_refuses_its_sb3_flags(tmp_path, capsys,
     assert agents.load(out / "es_model.npz").metadata["es"]["pairs"] == 1
     assert main(["train", "--algo", "es", "--timesteps", "10", "--out", str(out)]) == 1
     assert "--timesteps: not with --algo es" in capsys.readouterr().err
+    assert main(["train", "--timesteps", "10", "--out", str(out)]) == 1  # the old PPO habit
+    assert "the default algorithm is es: pass --algo ppo" in capsys.readouterr().err
+    assert main(["train", "--backend", "rllib", "--minutes", "1", "--out", str(out)]) == 1
+    assert "--minutes: not with --backend rllib" in capsys.readouterr().err
 
 
 def _crossing(tmp_path):

@@ -66,3 +66,12 @@ def test_broken_exports_are_named(tmp_path):
     np.savez(tmp_path / "nolog.npz", weight_0=np.zeros((2, 4)), bias_0=np.zeros(2))
     with pytest.raises(ModelFileError, match="lacks the array 'log_std'"):
         MLPModel.load(tmp_path / "nolog.npz")
+
+
+def test_a_model_trained_on_normalised_inputs_needs_its_statistics(tmp_path):
+    _write(tmp_path)
+    sidecar = tmp_path / "policy.policy.json"
+    sidecar.write_text(json.dumps({**json.loads(sidecar.read_text()),
+                                   "normalize_observations": True}))  # fmt: skip
+    with pytest.raises(ModelFileError, match="policy.normalization.npz: is missing"):
+        agents.load(tmp_path / "policy.npz")

@@ -35,15 +35,16 @@ def test_one_outlier_dominates_the_mean_not_the_signed_rank():
     assert result["mean_difference"] == pytest.approx(np.mean(reference - policy))
 
 
-def test_paired_bins_by_the_reference_mu():
-    mu = np.array([0.3, 0.35, 0.5, 0.55, 0.7, 0.75])
+def test_paired_bins_by_the_reference_mu_and_skips_small_bins():
+    mu = np.repeat([0.3, 0.5, 0.7], [10, 9, 10])
     raw = {
-        "a": {"procrustes_mean": np.ones(6), "mu": mu},
-        "b": {"procrustes_mean": np.array([0.5, 0.5, 1.0, 1.0, 2.0, 2.0]), "mu": mu},
+        "a": {"procrustes_mean": np.ones(29), "mu": mu},
+        "b": {"procrustes_mean": np.repeat([0.5, 1.0, 2.0], [10, 9, 10]), "mu": mu},
     }
     out = paired(raw, "a")
     assert list(out) == ["b"]
     assert out["b"]["by_mu"]["0-0.4"]["mean_difference"] == pytest.approx(0.5)
     assert out["b"]["by_mu"]["0.6-inf"]["mean_difference"] == pytest.approx(-1.0)
+    assert "0.4-0.6" not in out["b"]["by_mu"]  # 9 < MIN_BIN episodes
     with pytest.raises(ValueError, match="reference 'c'"):
         paired(raw, "c")

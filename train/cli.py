@@ -14,9 +14,12 @@ def add_parsers(sub) -> None:
     t = sub.add_parser(
         "train", help="train RL followers with Stable-Baselines3 or Ray RLlib",
         description="Train follower policies (parameter sharing: one network for every "
-        "follower) with Stable-Baselines3 on the batched VecEnv; keeps the best checkpoint on "
-        "held-out episodes and writes the learning curve (docs/training.md). Options left out "
-        "take TrainConfig's defaults (train/config.py), or the --config file's values. "
+        "follower) and write the learning curve (docs/training.md). The default, --algo es, is "
+        "the shipped recipe: evolution strategies on paired episodes for a residual on "
+        "lpsi_kinematic, 10 minutes, options from ESConfig (train/es.py). --algo ppo|sac|td3 "
+        "trains with Stable-Baselines3 on the batched VecEnv and keeps the best checkpoint on "
+        "held-out episodes, options from TrainConfig (train/config.py). A --config file's "
+        "values come first, the flags given override them. "
         "--backend rllib trains PPO on Ray RLlib instead (IPPO, or MAPPO with "
         "--centralised-critic), its defaults RLlibConfig's (train/rllib/config.py); "
         "docs/distributed.md.",
@@ -31,7 +34,7 @@ def add_parsers(sub) -> None:
     t.add_argument(
         "--scenario",
         default=None,
-        help=f"training scenario, preset or .yaml/.json (default: {d.scenario})",
+        help=f"training scenario, preset or .yaml/.json (default: es random_ice, SB3 {d.scenario})",
     )
     t.add_argument(
         "--timesteps",
@@ -43,11 +46,12 @@ def add_parsers(sub) -> None:
                    help="formations simulated in parallel, each giving one slot per follower "
                    f"(default: {d.num_formations})")  # fmt: skip
     t.add_argument("--seed", type=int, default=None, help=f"training seed (default: {d.seed})")
-    t.add_argument("--out", default=None, help=f"run folder (default: {d.out})")
+    t.add_argument("--out", default=None, help=f"run folder (default: es runs/es, SB3 {d.out})")
     t.add_argument(
         "--config",
         default=None,
-        help="YAML/JSON TrainConfig (train/config.py); flags given override it",
+        help="YAML/JSON of ESConfig fields with algo: es (train/es.py), or of TrainConfig "
+        "fields (train/config.py); flags given override it",
     )
     t.add_argument("--residual", default=None, help="learn a residual on this baseline")
     t.add_argument("--resume", action="store_true",
@@ -118,6 +122,8 @@ def add_parsers(sub) -> None:
 def _train_rllib(args: argparse.Namespace) -> int:
     if args.algo not in (None, "ppo"):
         raise ValueError(f"--backend rllib trains PPO only; got --algo {args.algo}")
+    if args.minutes is not None:
+        raise ValueError("--minutes: not with --backend rllib (it runs for --timesteps)")
     try:
         import ray  # noqa: F401
     except ImportError:
@@ -168,9 +174,12 @@ def _train_es(args: argparse.Namespace, data: dict) -> int:
              "--resume": args.resume}  # fmt: skip
     refused = [flag for flag, value in given.items() if value not in (None, False)]
     if refused:
+        default = "" if args.algo or args.config else (
+            "; the default algorithm is es: pass --algo ppo for Stable-Baselines3"
+        )  # fmt: skip
         raise ValueError(
             f"{', '.join(refused)}: not with --algo es (it runs for --minutes or its "
-            "config's generations, on pairs x episodes formations: train/es.py)"
+            f"config's generations, on pairs x episodes formations: train/es.py){default}"
         )
     from train.es import ESConfig, train
 

@@ -1,10 +1,10 @@
 """Evolution strategies on paired episodes: a residual follower that improves on its baseline.
 
-Why not PPO here (docs/training.md, "Residual learning"): a residual on a near-optimal law
-changes an episode's return by a few per cent, while the episodes themselves (μ, path, speed,
-start) spread the return by tens of per cent. A policy-gradient estimate from independent
-episodes is then mostly the episodes' spread, and PPO — which rescales its advantages to unit
-size every batch — takes full-size steps along that noise.
+Why paired episodes (docs/training.md, "Why residual learning failed"): a residual on a
+near-optimal law changes an episode's return by a few per cent, while the episodes themselves
+(μ, path, speed, start) spread the return by tens of per cent. Measured here, a perturbation
+pair's return difference has 8× the variance on independent episodes that it has on the same
+ones; an estimate from independent rollouts (PPO's, we propose) is mostly that spread.
 
 Here every perturbation pair θ ± σε is scored on the SAME episodes (common random numbers:
 :meth:`formation_env.sim.BatchSim.reset` with ``repeat``), so the difference of the pair's
@@ -325,6 +325,21 @@ def training_families(config: ESConfig) -> tuple[list[Any], EnvConfig]:
         scenario = scenario.replace(sim=sim)
     if env_config.residual is None:
         raise ValueError("ESConfig.env must name a residual baseline (env: {residual: NAME})")
+    import baselines
+
+    unpairable = {
+        "observation_noise": env_config.observation_noise > 0,
+        f"residual {env_config.residual!r} (draws its own sensor noise)": baselines.make(
+            env_config.residual
+        ).stochastic,
+    }
+    refused = [name for name, bad in unpairable.items() if bad]
+    if refused:
+        raise ValueError(
+            f"ESConfig.env: {', '.join(refused)}: the noise is drawn per formation, so the "
+            "members of a pair would not meet the same episodes; train such a follower "
+            "without it"
+        )
     return [resolve(scenario, dict(f))[0] for f in config.formations] or [scenario], env_config
 
 
@@ -416,7 +431,9 @@ def train(config: ESConfig) -> dict[str, Any]:
             pool.close()
 
     metadata = env_metadata("es", train_run.episodes, _Recorded(config))
-    metadata["es"] = {k: v for k, v in dataclasses.asdict(config).items() if k != "env"}
+    metadata["es"] = {  # the recipe; where it was written is not the model's
+        k: v for k, v in dataclasses.asdict(config).items() if k not in ("env", "out")
+    }
     metadata["neighbours"] = config.neighbours
     stats = Normalization(mean, var, clip=10.0, epsilon=1e-8)
     for name, kept in (("es_model", best_theta), ("final_model", theta)):

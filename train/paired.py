@@ -19,6 +19,9 @@ import numpy as np
 
 from train.evaluate import MU_BINS, mean_ci
 
+MIN_BIN = 10
+"""μ bins with fewer paired episodes are left out (the normal approximation needs ~10)."""
+
 
 def wilcoxon_p(differences: np.ndarray) -> float:
     """Two-sided p-value of the Wilcoxon signed-rank test that the differences are centred
@@ -72,7 +75,7 @@ def paired(raw: dict[str, dict[str, np.ndarray]], reference: str,
         entry = {"all": compare(base[metric], values[metric]), "by_mu": {}}
         for low, high in MU_BINS:
             mask = (mu > low) & (mu <= high)
-            if mask.sum() >= 2:
+            if mask.sum() >= MIN_BIN:
                 entry["by_mu"][f"{low:g}-{high:g}"] = compare(
                     base[metric][mask], values[metric][mask]
                 )
