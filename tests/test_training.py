@@ -219,43 +219,39 @@ def test_off_policy_algorithms_train_save_and_load(tmp_path, algo):
     assert action.shape == (3, 1, 2) and np.isfinite(action).all()
 
 
-def test_shipped_model_beats_lpsi_io_on_slippery_held_out_ground():
-    """agents/pretrained/ppo_unicycle.zip (docs/training.md) vs the slip-unaware lpsi_io."""
+def _shipped_against(model: str, law: str, episodes: int) -> tuple[dict, dict]:
+    """A shipped model (agents/pretrained/) and a baseline on the same slippery held-out
+    episodes (μ 0.25–0.4, seed 30000)."""
     import dataclasses
     from pathlib import Path
 
     import baselines
 
-    shipped = Path(agents.__file__).parent / "pretrained" / "ppo_unicycle.zip"
+    shipped = Path(agents.__file__).parent / "pretrained" / model
     held_out = get("held_out")
     slippery = held_out.replace(
         randomization=dataclasses.replace(held_out.randomization, mu_range=(0.25, 0.4))
     )
-    learned = run_episodes(agents.load(shipped), slippery, episodes=24, seed=30_000)
-    classical = run_episodes(baselines.make("lpsi_io"), slippery, episodes=24, seed=30_000)
+    learned = run_episodes(agents.load(shipped), slippery, episodes=episodes, seed=30_000)
+    classical = run_episodes(baselines.make(law), slippery, episodes=episodes, seed=30_000)
     np.testing.assert_array_equal(learned["mu"], classical["mu"])  # the same episodes
+    return learned, classical
+
+
+def test_shipped_model_beats_lpsi_io_on_slippery_held_out_ground():
+    """agents/pretrained/ppo_unicycle.zip (docs/training.md) vs the slip-unaware lpsi_io."""
+    learned, classical = _shipped_against("ppo_unicycle.zip", "lpsi_io", 24)
     assert learned["procrustes_mean"].mean() < 0.5 * classical["procrustes_mean"].mean()
     assert learned["broken"].sum() <= classical["broken"].sum()
 
 
 def test_shipped_es_follower_beats_lpsi_kinematic_on_slippery_held_out_ground():
     """agents/pretrained/es_residual_lpsi_kinematic.npz (docs/training.md) vs the strongest
-    classical law, on 32 fixed slippery held-out episodes (measured: better on 27 of 32,
-    Wilcoxon p = 0.001, mean 0.117 vs 0.121 m, none broken)."""
-    import dataclasses
-    from pathlib import Path
-
-    import baselines
+    classical law, on 32 fixed slippery held-out episodes (measured: better on 28 of 32,
+    Wilcoxon p = 0.0002, mean 0.101 vs 0.121 m, none broken)."""
     from train.paired import compare
 
-    shipped = Path(agents.__file__).parent / "pretrained" / "es_residual_lpsi_kinematic.npz"
-    held_out = get("held_out")
-    slippery = held_out.replace(
-        randomization=dataclasses.replace(held_out.randomization, mu_range=(0.25, 0.4))
-    )
-    learned = run_episodes(agents.load(shipped), slippery, episodes=32, seed=30_000)
-    classical = run_episodes(baselines.make("lpsi_kinematic"), slippery, episodes=32, seed=30_000)
-    np.testing.assert_array_equal(learned["mu"], classical["mu"])  # the same episodes
+    learned, classical = _shipped_against("es_residual_lpsi_kinematic.npz", "lpsi_kinematic", 32)
     paired = compare(classical["procrustes_mean"], learned["procrustes_mean"])
     assert paired["better_share"] >= 0.75 and paired["wilcoxon_p"] < 0.01
     assert learned["procrustes_mean"].mean() < classical["procrustes_mean"].mean()

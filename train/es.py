@@ -15,8 +15,10 @@ Salimans et al. 2017, with centred-rank fitness shaping and Adam) is
 
 ``u`` the centred rank of a member's mean reward per step over its episodes (the env's own
 reward, termination penalty included). The policy is an MLP (tanh) whose last layer starts at
-zero, so that θ₀ IS the baseline; every population member is one block of formations of one
-batched simulator, so a generation is one batched run. The result is an exported MLP
+zero, so that θ₀ IS the baseline, anchored (net(x) − net(x with the formation errors at 0))
+so that it never moves the baseline's equilibrium. Every population member is one block of
+formations of one batched simulator per training formation, so a generation is a few batched
+runs, split over ``workers`` processes (train/es_workers.py). The result is an exported MLP
 (:mod:`agents.exported`, algo ``"es"``) that :func:`agents.load` and ``formation evaluate``
 read.
 """
@@ -79,10 +81,11 @@ class ESConfig:
     """The training runs' physics step, s (None: the scenario's). 2 ms instead of the
     families' 1 ms makes a generation 1.6x faster; per held-out episode the time-averaged d_P
     of lpsi_kinematic moves by 0.04 % (median; at most 3.4 mm). Evaluation keeps 1 ms."""
-    workers: int = 1
+    workers: int = 2
     """Processes scoring the population: this one and ``workers − 1`` others
     (train/es_workers.py), each simulating an equal share of the members on the same
-    episodes. One run leaves the second core idle during its serial Python work."""
+    episodes; the run is bit-for-bit the same. Two on the 2-core machine: 1.57x the
+    generations of one, which leaves the second core idle during its serial Python work."""
     paired: bool = True
     """Score every member on the same episodes (common random numbers). False gives every
     member its own episodes: the ablation of docs/training.md ("Why residual PPO failed")."""

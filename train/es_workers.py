@@ -52,11 +52,28 @@ class WorkerPool:
             mine, theirs = context.Pipe()
             process = context.Process(target=_serve, args=(theirs, fields, members), daemon=True)
             process.start()
+            theirs.close()  # the worker's end lives in the worker: its exit is our EOF
             self.connections.append(mine)
             self.processes.append(process)
-        for connection in self.connections:
-            if connection.recv() != "ready":
-                raise RuntimeError("an ES worker failed to start")
+        try:
+            for connection in self.connections:
+                if self._receive(connection) != "ready":
+                    raise RuntimeError("an ES worker did not start")
+        except BaseException:
+            self.close()
+            raise
+
+    def _receive(self, connection: Any) -> Any:
+        try:
+            return connection.recv()
+        except (EOFError, OSError):
+            codes = [p.exitcode for p in self.processes]
+            raise RuntimeError(
+                f"an ES worker process exited (exit codes {codes}). Workers start with "
+                "multiprocessing's spawn method, which re-imports the main script: a script "
+                "that calls train.es.train with workers > 1 must guard its entry point with "
+                '`if __name__ == "__main__":`'
+            ) from None
 
     def submit(self, thetas: np.ndarray, normalization: Any, anchor: Any, seed: int,
                paired: bool) -> None:  # fmt: skip
@@ -68,7 +85,7 @@ class WorkerPool:
 
     def collect(self) -> np.ndarray:
         """The workers' rewards, in the order their blocks were sent."""
-        return np.concatenate([connection.recv() for connection in self.connections])
+        return np.concatenate([self._receive(connection) for connection in self.connections])
 
     def close(self) -> None:
         for connection in self.connections:
