@@ -143,11 +143,7 @@ def _train_rllib(args: argparse.Namespace) -> int:
         "address": args.address,
         "centralised_critic": True if args.centralised_critic else None,
     }
-    data = {}
-    if args.config:
-        import yaml
-
-        data = yaml.safe_load(Path(args.config).read_text()) or {}
+    data = _config_data(args.config)
     config = RLlibConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
     if args.residual:
         config.env = {**config.env, "residual": args.residual}
@@ -159,6 +155,7 @@ def _train_rllib(args: argparse.Namespace) -> int:
 
 
 def _config_data(filename: str | None) -> dict:
+    """A --config file's fields (YAML or JSON), read once for every route."""
     if filename is None:
         return {}
     text = Path(filename).read_text()
@@ -226,10 +223,7 @@ def _train(args: argparse.Namespace) -> int:
         "time_limit_minutes": args.minutes,
         "progress_bar": False if args.no_progress else None,
     }
-    if args.config:
-        config = TrainConfig.from_file(args.config, **flags)
-    else:
-        config = TrainConfig.from_dict({k: v for k, v in flags.items() if v is not None})
+    config = TrainConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
     if args.residual:
         config.env = {**config.env, "residual": args.residual}
     summary = train(config, resume=args.resume)

@@ -357,12 +357,12 @@ def train(config: ESConfig) -> dict[str, Any]:
     scenarios, env_config = training_families(config)
     rng = np.random.default_rng(config.seed)
     members = 2 * config.pairs
+    own = members // config.workers  # the members this process scores (each worker as many)
     pool = None
     if config.workers > 1:
         from train.es_workers import WorkerPool
 
-        pool = WorkerPool(config, members // config.workers)
-    own = members // config.workers  # the members this process scores
+        pool = WorkerPool(config, own)
     train_run = Families(scenarios, env_config, own, config.episodes)
     check_run = Families(scenarios, env_config, 1, config.validation_episodes)
     population = MLPPopulation(train_run.observation_size, config.hidden)
