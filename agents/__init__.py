@@ -73,7 +73,7 @@ def load(
     is a :class:`ModelFileError` naming the file.
 
     A plain SB3 zip (no ``.policy.json``) is loaded too: ``options`` states the env options it
-    was trained with (``action_type``, ``slip_signals``, ``mu_estimate``; default torque, no
+    was trained with (``action_type``, ``slip_signals``, ``true_mu``; default torque, no
     optional blocks), ``normalization`` a ``vecnormalize.pkl`` or ``.npz`` of its observation
     statistics (default: :func:`agents.model_files.find_vecnormalize` — beside the zip or in
     the folders rl_zoo3 writes it to; a warning says when none is found)."""

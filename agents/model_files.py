@@ -21,7 +21,7 @@ import numpy as np
 
 from agents.policy import Normalization
 
-PLAIN_OPTIONS = ("action_type", "slip_signals", "mu_estimate")
+PLAIN_OPTIONS = ("action_type", "slip_signals", "true_mu", "estimated_mu")
 """The env options a plain SB3 zip may be given (it has no sidecar that records them)."""
 
 
@@ -86,7 +86,8 @@ def plain_metadata(algo: str, options: dict[str, Any] | None) -> dict[str, Any]:
         "algo": algo,
         "action_type": options.get("action_type", "torque"),
         "slip_signals": bool(options.get("slip_signals", False)),
-        "mu_estimate": bool(options.get("mu_estimate", False)),
+        "true_mu": bool(options.get("true_mu", False)),
+        "estimated_mu": bool(options.get("estimated_mu", False)),
         "residual": None,
         "residual_scale": 1.0,
         "source": "plain Stable-Baselines3 zip",

@@ -18,7 +18,7 @@ import numpy as np
 
 import baselines
 from baselines.base import Policy
-from formation_env import hooks, observation_spec
+from formation_env import estimation, hooks, observation_spec
 from formation_env.episode import action_scale, finite_observations
 from formation_env.hooks import ObservationTerm
 from formation_env.observe import FormationView, follower_observations
@@ -63,10 +63,13 @@ class LearnedPolicy(Policy):
         extra_observations: Sequence[ObservationTerm] = (),
     ) -> None:
         """``metadata``: the environment options the model was trained with (``action_type``,
-        ``slip_signals``, ``mu_estimate``, ``residual``), as written by ``train``.
+        ``slip_signals``, ``true_mu``, ``residual``), as written by ``train``.
         ``extra_observations``: the numpy ``ObservationTerm`` hooks the model was trained with
         (functions are not saved with a model; a compiled term needs the simulator and is
         refused here)."""
+        metadata = dict(metadata)
+        if "mu_estimate" in metadata:  # the option's old name (it was always the true μ)
+            metadata.setdefault("true_mu", metadata.pop("mu_estimate"))
         compiled = [t.name for t in extra_observations if t.compiled]
         if compiled:
             raise ValueError(
@@ -75,18 +78,25 @@ class LearnedPolicy(Policy):
             )
         self.extra_observations = tuple(extra_observations)
         self.fields = observation_spec.names(
-            bool(metadata.get("slip_signals")), bool(metadata.get("mu_estimate")),
+            bool(metadata.get("slip_signals")), bool(metadata.get("true_mu")),
             bool(metadata.get("residual")),
             extra=[f for term in self.extra_observations for f in term.fields()],
+            estimated_mu=bool(metadata.get("estimated_mu")),
         )  # fmt: skip
         self._check_layout(model, metadata)
+        self.estimator = None  # the followers' own μ estimators (an estimated_mu model)
+        if metadata.get("estimated_mu"):
+            self.estimator = estimation.SlipEstimator()
+            self.plants = ("slip",)
+            self.stochastic = True  # the estimator draws its sensors' noise
         self.model = model
         self.metadata = dict(metadata)
         self.normalization = normalization
         self.deterministic = deterministic
         self.action_type = metadata["action_type"]
-        self.plants = ("rigid", "slip") if self.action_type == "torque" else PLANTS
-        self.requires = {"mu": True} if metadata.get("mu_estimate") else {}
+        if self.estimator is None:
+            self.plants = ("rigid", "slip") if self.action_type == "torque" else PLANTS
+        self.requires = {"mu": True} if metadata.get("true_mu") else {}
         self.residual = None
         if metadata.get("residual"):
             self.residual = baselines.make(metadata["residual"])
@@ -116,6 +126,8 @@ class LearnedPolicy(Policy):
         super().reset(view, mask)
         if self.residual is not None:
             self.residual.reset(view, mask)
+        if self.estimator is not None:
+            self.estimator.reset(view, mask)
 
     def _scale(self, view: FormationView) -> np.ndarray:
         return action_scale(view.robot, self.action_type)
@@ -130,8 +142,11 @@ class LearnedPolicy(Policy):
             if base_action is None:
                 base_action = self.residual.act(view)
             residual_action = base_action / self._scale(view)
-        slip, mu = bool(self.metadata.get("slip_signals")), bool(self.metadata.get("mu_estimate"))
+        slip, mu = bool(self.metadata.get("slip_signals")), bool(self.metadata.get("true_mu"))
         observations = follower_observations(view, slip, mu, residual_action)
+        if self.estimator is not None:  # stateful: once per call, as the env once per step
+            estimates = self.estimator.update(view)[:, 1:, estimation.MU, None]
+            observations = np.concatenate([observations, estimates], axis=-1)
         if self.extra_observations:
             shape = view.distance.shape
             blocks = hooks.evaluate(self.extra_observations, view, shape)

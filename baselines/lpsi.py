@@ -110,6 +110,10 @@ PAPER_FAST_POLE = 100.0
 FAST_POLE_STEP = 0.5
 """The largest fast pole × control step the default design allows: a safety margin (the
 sampled loop is stable up to about 1.9), checked on the training family (docs/beyond.md)."""
+NOISY_JERK_FILTER = 0.3
+"""s: the time constant of the low-pass on the leader's broadcast acceleration before the
+slip-sensitive law differences it, when the scenario's sensors are noisy (``jerk_filter=None``);
+without noise the raw broadcast is differenced, as paper B does."""
 MAX_CONTROL_STEP = 0.5
 """s: the slowest control step the default design serves (its slow poles go unstable near
 0.76 s)."""
@@ -135,7 +139,11 @@ class LPsiSlip(_LPsiDynamic):
     """Slip-sensitive third-order l-ψ law on the slip model (paper B example 4).
 
     ``gains`` = (k_p, k_v, k_i); None (the default) takes :func:`rate_matched_gains` of the
-    control step: paper B's own gains at 200 Hz and above (its 1 kHz experiments unchanged)."""
+    control step: paper B's own gains at 200 Hz and above (its 1 kHz experiments unchanged).
+    ``jerk_filter`` (s): the time constant T_f of the first-order low-pass through which the
+    leader's broadcast acceleration is differenced into its jerk (0: the raw difference); None
+    (the default): 0 with exact sensors, :data:`NOISY_JERK_FILTER` when the scenario's sensors
+    are noisy (``FormationView.noisy_sensors``)."""
 
     name = "lpsi_slip"
     description = "l-psi input-output linearisation, third order, slip model with known mu"
@@ -148,9 +156,16 @@ class LPsiSlip(_LPsiDynamic):
         gains: tuple[float, float, float] | None = None,
         traction_damping: float = 0.05,
         min_distance: float = 0.2,
+        jerk_filter: float | None = None,
     ) -> None:
         super().__init__(min_distance)
         _check_positive(self.name, traction_damping=traction_damping)
+        if jerk_filter is not None and not (np.isfinite(jerk_filter) and jerk_filter >= 0):
+            raise ValueError(
+                f"{self.name}.jerk_filter = {jerk_filter!r} is outside the allowed range "
+                "[0, inf) s (or None)"
+            )
+        self.jerk_filter = jerk_filter
         if gains is not None:
             if len(gains) != 3:
                 raise ValueError(f"{self.name}.gains = {gains!r} must be (k_p, k_v, k_i) or None")
@@ -203,7 +218,15 @@ class LPsiSlip(_LPsiDynamic):
             view.desired_bearing, self._rows[2], self._rows[3], np.asarray(self.gains, float),
             float(self.traction_damping), float(self.min_distance), float(view.control_dt),
             self._previous[0], self._previous[1], self._switching, self._sliding,
+            self._jerk_alpha(view),
         )  # fmt: skip
+
+    def _jerk_alpha(self, view: FormationView) -> float:
+        """T/(T_f + T): the gain of the low-pass on the leader's broadcast (1: none)."""
+        time_constant = self.jerk_filter
+        if time_constant is None:
+            time_constant = NOISY_JERK_FILTER if view.noisy_sensors else 0.0
+        return 1.0 if time_constant == 0.0 else view.control_dt / (time_constant + view.control_dt)
 
 
 class LPsiSlipEstimated(LPsiSlip):
@@ -224,8 +247,9 @@ class LPsiSlipEstimated(LPsiSlip):
         sensors: estimation.Sensors | dict | None = None,
         settings: estimation.EstimatorSettings | dict | None = None,
         seed: int | None = 0,
+        jerk_filter: float | None = None,
     ) -> None:
-        super().__init__(gains, traction_damping, min_distance)
+        super().__init__(gains, traction_damping, min_distance, jerk_filter)
         if isinstance(sensors, dict):
             sensors = estimation.Sensors(**sensors)
         if isinstance(settings, dict):
@@ -259,8 +283,10 @@ class LPsiSlipRobust(LPsiSlipEstimated):
         sensors: estimation.Sensors | dict | None = None,
         settings: estimation.EstimatorSettings | dict | None = None,
         seed: int | None = 0,
+        jerk_filter: float | None = None,
     ) -> None:
-        super().__init__(gains, traction_damping, min_distance, sensors, settings, seed)
+        super().__init__(gains, traction_damping, min_distance, sensors, settings, seed,
+                         jerk_filter)  # fmt: skip
         for name, pair in (("switching_gain", switching_gain), ("boundary_layer", boundary_layer)):
             if len(pair) != 2:
                 raise ValueError(f"{self.name}.{name} = {pair!r} must be a pair (l, psi)")

@@ -116,16 +116,32 @@ def io_torques(motion, errors, parents, desired_distance, desired_bearing, model
     return out
 
 
+@njit(cache=True, inline="always")
+def _filtered(robot, previous_acc, previous_turn, alpha):
+    """A robot's broadcast (look-ahead acceleration x, y, turn acceleration) through the
+    first-order low-pass x_f ← x_f + α (x − x_f); exactly the broadcast when α = 1."""
+    ax = robot[LOOK_AHEAD_ACCELERATION]
+    ay = robot[LOOK_AHEAD_ACCELERATION + 1]
+    turn = robot[TURN_ACCELERATION]
+    if alpha == 1.0:
+        return ax, ay, turn
+    return (previous_acc[0] + alpha * (ax - previous_acc[0]),
+            previous_acc[1] + alpha * (ay - previous_acc[1]),
+            previous_turn + alpha * (turn - previous_turn))  # fmt: skip
+
+
 @njit(cache=True)
 def slip_torques(motion, errors, parents, desired_distance, desired_bearing, model, traction,
                  gains, traction_damping, min_distance, control_dt, previous_acc,
-                 previous_turn, switching, sliding):  # fmt: skip
+                 previous_turn, switching, sliding, jerk_alpha):  # fmt: skip
     """(B, F, 2) wheel torques of the slip-sensitive third-order law z⃛ = −k_i z̈ − k_v ż − k_p e
     on the slip model (``gains`` = (k_p, k_v, k_i)): P⃛_F = Q diag(g) τ + drift
     (:func:`baselines.slip_model_compiled.slip_terms`), the direct leader's jerk differenced
     from the previous broadcast (``previous_acc`` (B, R, 2), ``previous_turn`` (B, R), updated
-    in place to this step's), Ḟ from the 2×2 system J Q Ḟ = ν − free, τ_i = Ḟ_i g_i/(g_i² +
-    λ_i²) with λ = damping × g(0), NaN → 0, clipped to ±τ_max.
+    in place to this step's) through a first-order low-pass of gain ``jerk_alpha`` = T/(T_f + T)
+    (the broadcast filtered, then differenced: 1 differences the raw broadcast), Ḟ from the
+    2×2 system J Q Ḟ = ν − free, τ_i = Ḟ_i g_i/(g_i² + λ_i²) with λ = damping × g(0),
+    NaN → 0, clipped to ±τ_max.
 
     ``switching`` = (K_l, K_ψ, φ_l, φ_ψ): the integral sliding-mode outer loop
     (docs/sliding_mode.md) adds −K sat(σ/φ) to ν, σ = z̈ + k_i ż + k_v e + k_p ∫e dt (z̈ from the
@@ -154,16 +170,19 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
             l_dot = (rx * vx + ry * vy) / l
             beta_dot = (rx * vy - ry * vx) / l**2
             j00, j01, j10, j11 = rx / l, ry / l, -ry / l**2, rx / l**2
-            ax = acc_x - motion[b, k, LOOK_AHEAD_ACCELERATION]  # ρ̈
-            ay = acc_y - motion[b, k, LOOK_AHEAD_ACCELERATION + 1]
-            lead = motion[b, k]
-            jerk_x = (lead[LOOK_AHEAD_ACCELERATION] - previous_acc[b, k, 0]) / control_dt
-            jerk_y = (lead[LOOK_AHEAD_ACCELERATION + 1] - previous_acc[b, k, 1]) / control_dt
-            turn_jerk = (motion[b, k, TURN_ACCELERATION] - previous_turn[b, k]) / control_dt
+            # the leader's broadcast accelerations, low-passed (exactly the raw ones when
+            # jerk_alpha is 1), and their jerk as the difference of the filtered broadcast
+            lead_ax, lead_ay, lead_turn = _filtered(motion[b, k], previous_acc[b, k],
+                                                    previous_turn[b, k], jerk_alpha)  # fmt: skip
+            jerk_x = (lead_ax - previous_acc[b, k, 0]) / control_dt
+            jerk_y = (lead_ay - previous_acc[b, k, 1]) / control_dt
+            turn_jerk = (lead_turn - previous_turn[b, k]) / control_dt
+            ax = acc_x - lead_ax  # ρ̈
+            ay = acc_y - lead_ay
             l_ddot = j00 * ax + j01 * ay + (vx * vx + vy * vy - l_dot**2) / l
             beta_ddot = j10 * ax + j11 * ay + (-2 * l_dot * beta_dot / l)
             z_dot_l, z_dot_b = l_dot, beta_dot - motion[b, k, TURN_RATE]
-            z_ddot_l, z_ddot_b = l_ddot, beta_ddot - motion[b, k, TURN_ACCELERATION]
+            z_ddot_l, z_ddot_b = l_ddot, beta_ddot - lead_turn
             e_l = errors[b, f, DISTANCE] - desired_distance[f]
             e_b = wrap(errors[b, f, BEARING] - desired_bearing[f])
             nu_l = -ki * z_ddot_l - kv * z_dot_l - kp * e_l
@@ -173,11 +192,11 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
                 st = sliding[b, f]
                 # z̈ from the MEASURED accelerations (the IMU), not the model's prediction, so
                 # that σ sees the model's error too
-                mx = m[LOOK_AHEAD_ACCELERATION] - motion[b, k, LOOK_AHEAD_ACCELERATION]
-                my = m[LOOK_AHEAD_ACCELERATION + 1] - motion[b, k, LOOK_AHEAD_ACCELERATION + 1]
+                mx = m[LOOK_AHEAD_ACCELERATION] - lead_ax
+                my = m[LOOK_AHEAD_ACCELERATION + 1] - lead_ay
                 seen_l = j00 * mx + j01 * my + (vx * vx + vy * vy - l_dot**2) / l
                 seen_b = j10 * mx + j11 * my - 2 * l_dot * beta_dot / l
-                seen_b -= motion[b, k, TURN_ACCELERATION]
+                seen_b -= lead_turn
                 raw_l = seen_l + ki * z_dot_l + kv * e_l + kp * st[0]
                 raw_b = seen_b + ki * z_dot_b + kv * e_b + kp * st[1]
                 if st[4] == 0.0:  # σ(0) = 0: no reaching phase
@@ -212,7 +231,6 @@ def slip_torques(motion, errors, parents, desired_distance, desired_bearing, mod
                 sliding[b, f, 2] += raw_l - sliding[b, f, 2] + kp * e_l * control_dt
                 sliding[b, f, 3] += raw_b - sliding[b, f, 3] + kp * e_b * control_dt
         for r in range(motion.shape[1]):
-            previous_acc[b, r, 0] = motion[b, r, LOOK_AHEAD_ACCELERATION]
-            previous_acc[b, r, 1] = motion[b, r, LOOK_AHEAD_ACCELERATION + 1]
-            previous_turn[b, r] = motion[b, r, TURN_ACCELERATION]
+            filtered = _filtered(motion[b, r], previous_acc[b, r], previous_turn[b, r], jerk_alpha)
+            previous_acc[b, r, 0], previous_acc[b, r, 1], previous_turn[b, r] = filtered
     return out

@@ -10,6 +10,7 @@ import numpy as np
 from baselines.base import Policy
 from formation_env.observe import FormationView, formation_view
 from formation_env.scenario import Scenario
+from formation_env.sensing import DelayLine, Sensing, sensor_seed
 from formation_env.sim import BatchSim
 
 
@@ -45,7 +46,9 @@ def rollout(
     """Run ``steps`` control steps (default: the episode length) and record every
     ``record_every``-th step (the initial state included). ``disturbance(t)`` → (R, 2) or
     (B, R, 2) is added to the actions after the policies (after their own clipping);
-    ``hook(view, sim)`` runs after every step (e.g. to record controller internals)."""
+    ``hook(view, sim)`` runs after every step (e.g. to record controller internals).
+    The scenario's sensor noise and action delay apply (formation_env.sensor_noise): the
+    policies read the noisy view, the followers' commands act late; the record is the truth."""
     if leader.role != "leader" or followers.role != "followers":
         raise ValueError(
             f"rollout: {leader.name!r} must be a leader policy and {followers.name!r} a "
@@ -57,7 +60,18 @@ def rollout(
         seed=seed,
         action_types=[leader.action_type] + [followers.action_type] * scenario.num_followers,
     )
-    view = formation_view(sim)
+    noise = scenario.sensor_noise
+    sensors = None
+    if noise.active:
+        sensors = Sensing(sim, noise, None if seed is None else sensor_seed(seed))
+    delay = DelayLine(scenario.action_delay, (batch_size, scenario.num_followers, 2))
+
+    def look() -> tuple[FormationView, FormationView]:
+        """(what the policies read, the truth)."""
+        truth = formation_view(sim)
+        return (truth if sensors is None else sensors.view(truth.motion)), truth
+
+    view, truth = look()
     leader.reset(view)
     followers.reset(view)
     steps = scenario.max_steps if steps is None else steps
@@ -65,25 +79,25 @@ def rollout(
     actions = np.zeros((batch_size, scenario.num_robots, 2))
 
     def record() -> None:
-        rows["time"].append(view.time[0])
+        rows["time"].append(truth.time[0])
         # copies: the view's fields are views into its whole measurement buffers
-        rows["position"].append(np.array(view.position))
-        rows["heading"].append(np.array(view.heading))
-        rows["look_ahead"].append(np.array(view.look_ahead))
+        rows["position"].append(np.array(truth.position))
+        rows["heading"].append(np.array(truth.heading))
+        rows["look_ahead"].append(np.array(truth.look_ahead))
         rows["desired"].append(sim.desired_points())
-        rows["distance"].append(np.array(view.distance))
-        rows["bearing"].append(np.array(view.bearing))
+        rows["distance"].append(np.array(truth.distance))
+        rows["bearing"].append(np.array(truth.bearing))
         rows["procrustes"].append(sim.shape_distortion())
         rows["actions"].append(actions.copy())
 
     record()
     for k in range(1, steps + 1):
         actions[:, :1] = leader.act(view)
-        actions[:, 1:] = followers.act(view)
+        actions[:, 1:] = delay.push(followers.act(view))
         if disturbance is not None:
             actions += disturbance(float(view.time[0]))
         sim.step(actions)
-        view = formation_view(sim)
+        view, truth = look()
         if hook is not None:
             hook(view, sim)
         if k % record_every == 0 or k == steps:

@@ -22,7 +22,7 @@ CASES = {  # name: (scenario, overrides)
     "kinematic": ("paper_a_case1", {"episode_length": 2.0}),
     "rigid": ("paper_b_no_slip", {}),
     "slip": ("paper_b_mu03", {}),
-    "slip_signals_mu": ("random", {"slip_signals": True, "mu_estimate": True}),
+    "slip_signals_mu": ("random", {"slip_signals": True, "true_mu": True}),
     "unicycle_team": ("random", {"action_type": "unicycle", "team_reward": True}),
     "residual": ("random", {"residual": "lpsi_io", "residual_scale": 0.3}),
     "noise_delay": (

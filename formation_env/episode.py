@@ -8,15 +8,17 @@ StepResult``. The faces turn these into dicts or vectors and decide about auto-r
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
+import warnings
 from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from formation_env import hooks, measure, observation_spec, outcome
+from formation_env import estimation, hooks, measure, observation_spec, outcome, sensing
 from formation_env import reward as reward_module
 from formation_env.compiled_call import FixedTypes
 from formation_env.geometry import wrap_angle
@@ -49,8 +51,15 @@ class EnvConfig:
     """Every follower gets the mean of the followers' rewards."""
     slip_signals: bool = False
     """Append the slip ratios and slip angle to the observation."""
-    mu_estimate: bool = False
-    """Append μ under the robot to the observation."""
+    true_mu: bool = False
+    """Append the TRUE μ under the robot to the observation (privileged information: a real
+    robot does not know it; see ``estimated_mu``)."""
+    estimated_mu: bool = False
+    """Append each follower's own online estimate μ̂ (formation_env.estimation: encoders, an
+    IMU and a ground-speed sensor with the estimator's default noise, seeded by reset)."""
+    mu_estimate: bool | None = None
+    """Deprecated name of ``true_mu`` (it always appended the true μ): accepted with a
+    DeprecationWarning."""
     observation_noise: float = 0.0
     """Std of Gaussian noise added to every observation entry (seeded by reset)."""
     observation_delay: int = 0
@@ -61,8 +70,9 @@ class EnvConfig:
     """Residual learning: the learners' actions are ADDED to this follower baseline's action
     (``action_scale`` × action + the baseline's torque or command); the action type is the
     baseline's, and the baseline's normalised action is appended to the observation. The
-    baseline acts once per observed view (again for the whole batch on a partial reset: use
-    a stateless law such as lpsi_io). None: the actions alone drive the followers."""
+    baseline acts once per observed view (on a partial reset a copy of it acts for the reset
+    formations, so a stateful law is not advanced twice). None: the actions alone drive the
+    followers."""
     residual_scale: float = 1.0
     """With ``residual``: the learner's action is scaled by this (in (0, 1]) before it is
     added, bounding how far the learner can move away from the baseline."""
@@ -75,6 +85,15 @@ class EnvConfig:
     """The user's reward terms, added to each follower's reward (formation_env.hooks)."""
 
     def __post_init__(self) -> None:
+        if self.mu_estimate is not None:
+            warnings.warn(
+                "EnvConfig.mu_estimate is renamed true_mu (it is the true μ under the robot); "
+                "for the robot's own online estimate use estimated_mu",
+                DeprecationWarning,
+                stacklevel=3,
+            )
+            object.__setattr__(self, "true_mu", bool(self.true_mu or self.mu_estimate))
+            object.__setattr__(self, "mu_estimate", None)
         if self.action_type is not None and self.action_type not in ACTION_TYPES:
             raise ValueError(
                 f"EnvConfig.action_type = {self.action_type!r} is not one of {list(ACTION_TYPES)}"
@@ -328,11 +347,20 @@ class FormationEpisodes:
         self.action_scale = action_scale(robot, self.action_type)
         config = self.config
         self.fields = observation_spec.fields(
-            config.slip_signals, config.mu_estimate, self.residual is not None,
+            config.slip_signals, config.true_mu, self.residual is not None,
             [f for term in config.extra_observations for f in term.fields()],
+            estimated_mu=config.estimated_mu,
         )  # fmt: skip
+        self._estimator = None  # each follower's own μ estimator (the estimated_mu entry)
+        if config.estimated_mu:
+            if scenario.plant != "slip":
+                raise ValueError(
+                    f"EnvConfig.estimated_mu needs the 'slip' plant (μ is a traction "
+                    f"parameter); scenario {scenario.name!r} has the {scenario.plant!r} plant"
+                )
+            self._estimator = estimation.SlipEstimator()
         self.observation_size = len(self.fields)
-        self._base_size = len(observation_spec.fields(config.slip_signals, config.mu_estimate))
+        self._base_size = len(observation_spec.fields(config.slip_signals, config.true_mu))
         self.reward_names = reward_module.REWARD_TERMS + tuple(t.name for t in config.extra_rewards)
         self._fused, self._extra, self._finish = self._fuse_compiled_terms(
             batch_size, scenario.num_followers
@@ -345,15 +373,23 @@ class FormationEpisodes:
             dtype=np.float32,
         )
         self._noise = np.random.default_rng()
-        self._commands = np.zeros((self.config.action_delay + 1, batch_size, self.num_followers, 2))
-        self._fresh = np.ones(batch_size, dtype=bool)  # delay line not yet filled
-        self.view: FormationView = formation_view(self.sim)
+        # the scenario's sensors (every policy reads through them) and command delays
+        noise = scenario.sensor_noise
+        self._sensing = sensing.Sensing(self.sim, noise) if noise.active else None
+        self._follower_delay = sensing.DelayLine(
+            scenario.action_delay, (batch_size, scenario.num_followers, 2)
+        )
+        self._learner_delay = sensing.DelayLine(
+            self.config.action_delay, (batch_size, self.num_followers, 2)
+        )
+        self._base_full: np.ndarray | None = None  # the residual baseline's last action (B, F, 2)
+        self.view: FormationView = self._look()
         every = self.learners.size == followers and (self.learners == np.arange(followers)).all()
         self._learner_slots = slice(1, None) if every else 1 + self.learners
         # Named bundles of the compiled post-step call, fixed with the scenario and the config
         # at construction (replace the FormationEpisodes to change them; .config is frozen).
         self._observation_options = measure.observation_options(
-            robot, scenario.traction, self.config.slip_signals, self.config.mu_estimate,
+            robot, scenario.traction, self.config.slip_signals, self.config.true_mu,
             OBSERVATION_LIMIT,
         )  # fmt: skip
         self._limits = outcome.episode_limits(scenario)
@@ -373,6 +409,10 @@ class FormationEpisodes:
             self._fused is None
             and self.residual is None
             and self.config.action_delay == 0
+            # the fused laws read the true measurement, act at once and read the step's own μ
+            and self._sensing is None
+            and self._estimator is None
+            and self.scenario.action_delay == 0
             # the fused laws read μ from the step's own measurement, not the view's told μ
             and self.scenario.controller_model.mu_scale == 1.0
             and all(hasattr(policy, "fused_law") for policy in scripted)
@@ -475,16 +515,39 @@ class FormationEpisodes:
             total = np.broadcast_to(total.mean(axis=1, keepdims=True), total.shape)
         return np.concatenate([terms, extra], axis=-1), rewards + total
 
-    def _measure(self, computed: bool = False) -> np.ndarray:
+    def _look(self, true_motion: np.ndarray | None = None) -> FormationView:
+        """The view every policy reads: through the scenario's sensors when they are noisy."""
+        if self._sensing is not None:
+            return self._sensing.view(true_motion)
+        return formation_view(self.sim)
+
+    def _residual_base(self, reset_index: np.ndarray | None) -> np.ndarray:
+        """The residual baseline's action (B, F, 2) on the current view. It acts once per
+        view: after a partial reset the formations not reset keep their action of this instant
+        (the baseline has already acted on it), and the reset ones get the action of a copy of
+        the baseline, so that a stateful law (integrators, differences) is not advanced twice."""
+        if reset_index is None or self._base_full is None:
+            self._base_full = self.residual.act(self.view)
+        else:
+            fresh = copy.deepcopy(self.residual).act(self.view)
+            self._base_full = self._base_full.copy()
+            self._base_full[reset_index] = fresh[reset_index]
+        return self._base_full
+
+    def _measure(self, computed: bool = False, reset_index: np.ndarray | None = None):
         config = self.config
         residual_action = None
         if self.residual is not None:  # the baseline acts once per view; its action is observed
-            base_action = self.residual.act(self.view)
+            base_action = self._residual_base(reset_index)
             self._base_action = base_action[:, self.learners]
             residual_action = base_action / self.action_scale
-        obs = follower_observations(
-            self.view, config.slip_signals, config.mu_estimate, residual_action
-        )
+        obs = follower_observations(self.view, config.slip_signals, config.true_mu, residual_action)
+        if self._estimator is not None:  # once per view, as the residual baseline
+            if reset_index is None:
+                estimates = self._estimator.update(self.view)
+            else:
+                estimates = self._estimator.update_rows(self.view, reset_index)
+            obs = np.concatenate([obs, estimates[:, 1:, estimation.MU, None]], axis=-1)
         if config.extra_observations:
             obs = np.concatenate([obs, self._extra_observations(computed)], axis=-1)
         obs = obs[:, self.learners]
@@ -522,28 +585,41 @@ class FormationEpisodes:
         formation."""
         if simulator_seed is not None:
             self.sim.reset(seed=simulator_seed, mask=mask, repeat=repeat)
+            sensor_seed = sensing.sensor_seed(simulator_seed)
+            estimator_seed = sensing.sensor_seed(simulator_seed).spawn(1)[0]
         elif seed is not None:
-            sim_seed, noise_seed = np.random.SeedSequence(seed).spawn(2)
+            sim_seed, noise_seed, sensor_seed, estimator_seed = np.random.SeedSequence(seed).spawn(
+                4
+            )
             self.sim.reset(seed=int(sim_seed.generate_state(1)[0]), mask=mask, repeat=repeat)
             self._noise = np.random.default_rng(noise_seed)
         else:
             self.sim.reset(mask=mask, repeat=repeat)
-        self.view = formation_view(self.sim)
+        if seed is not None or simulator_seed is not None:
+            if self._sensing is not None:
+                self._sensing.seed(sensor_seed)
+            if self._estimator is not None:
+                self._estimator.reseed(estimator_seed)
+        self.view = self._look()
+        if self._estimator is not None:
+            self._estimator.reset(self.view, mask)
         self.leader.reset(self.view, mask)
         for policy in (self.teammates, self.residual):
             if policy is not None:
                 policy.reset(self.view, mask)
         if self._fusable:
             self._build_laws(mask)
-        self._fresh[slice(None) if mask is None else np.asarray(mask, dtype=bool)] = True
+        self._learner_delay.reset(mask)
+        self._follower_delay.reset(mask)
         index = np.arange(self.batch_size) if mask is None else np.flatnonzero(mask)
-        return self._push(self._measure(), reset_index=index)
+        measured = self._measure(reset_index=None if mask is None else index)
+        return self._push(measured, reset_index=index)
 
     def reset_info(self) -> dict[str, Any]:
         """The batched info of the current (just reset) view, with the keys of a step's info:
         d_P, the learners' errors, zero reward terms, termination code 0, the time — so that
         libraries that spec infos from ``reset`` (TorchRL) see every key a step reports."""
-        view = self.view
+        view = self.view if self._sensing is None else formation_view(self.sim)  # the truth
         learners = self.learners
         terms = np.zeros((self.batch_size, self.num_followers, len(self.reward_names)))
         return {
@@ -586,7 +662,8 @@ class FormationEpisodes:
         full[:, :1] = self.leader.act(self.view)
         if self.teammates is not None:
             full[:, 1:] = self.teammates.act(self.view)
-        full[:, self._learner_slots] = self._delayed(self._commands_of(actions))
+        full[:, self._learner_slots] = self._learner_delay.push(self._commands_of(actions))
+        full[:, 1:] = self._follower_delay.push(full[:, 1:])
         self.sim.step(full)
         return self._observe_and_score(actions)
 
@@ -595,15 +672,6 @@ class FormationEpisodes:
         if self.residual is None:
             return actions * self.action_scale
         return self.config.residual_scale * actions * self.action_scale + self._base_action
-
-    def _delayed(self, commands: np.ndarray) -> np.ndarray:
-        if self.config.action_delay == 0:
-            return commands
-        self._commands[:, self._fresh] = commands[self._fresh]
-        self._fresh[:] = False
-        self._commands = np.roll(self._commands, -1, axis=0)
-        self._commands[-1] = commands
-        return self._commands[0]
 
     def _fused_step_of(self, actions: Any, names: list[str] | None) -> StepResult:
         """:meth:`step` in three compiled calls (``baselines.fused_step``): the learners'
@@ -642,7 +710,8 @@ class FormationEpisodes:
         the observations are then built from the view (``_measure``)."""
         sim, config = self.sim, self.config
         motion, errors = measurement_buffers(sim)
-        fast = self.residual is None and config.observation_noise == 0
+        fast = self.residual is None and config.observation_noise == 0 and self._sensing is None
+        fast = fast and self._estimator is None
         size, terms = self._base_size if fast else 0, len(reward_module.REWARD_TERMS)
         if self._finish:  # the fused step appends the user's entries and terms itself
             size, terms = self.observation_size if fast else 0, len(self.reward_names)
@@ -662,7 +731,10 @@ class FormationEpisodes:
         sim, config = self.sim, self.config
         observations, procrustes, distance_error, bearing_error, code, terms, rewards = out
         # (a dict store: the hot path skips the fixed-attribute guard; ``view`` is not fixed)
-        self.__dict__["view"] = measured_view(sim, motion, errors)
+        if self._sensing is None:
+            self.__dict__["view"] = measured_view(sim, motion, errors)
+        else:  # what the robots' sensors read of the step just taken
+            self.__dict__["view"] = self._sensing.view(motion)
         fused = self._fused is not None
         if not fast:
             observations = self._measure(computed=fused)

@@ -24,6 +24,7 @@ Sensor noise is Gaussian, drawn from the estimator's own seeded generator.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -272,6 +273,22 @@ class SlipEstimator:
         self.state: np.ndarray | None = None
         self.estimates: np.ndarray | None = None
         self._geometry: tuple | None = None
+
+    def reseed(self, seed) -> None:
+        """Restart the sensors' noise from ``seed`` (an int or a SeedSequence)."""
+        self._rng = np.random.default_rng(seed)
+
+    def update_rows(self, view, rows: np.ndarray) -> np.ndarray:
+        """:meth:`update` for the formations ``rows`` only (the others keep their state and
+        estimates: they have already been updated at this instant)."""
+        if self.state is None:
+            return self.update(view)
+        fresh = copy.deepcopy(self)
+        fresh.update(view)
+        self.state[rows] = fresh.state[rows]
+        self.estimates[rows] = fresh.estimates[rows]
+        self._rng = fresh._rng
+        return self.estimates
 
     def reset(self, view, mask: np.ndarray | None = None) -> None:
         """Forget the formations in ``mask`` (all by default). The noise generator is seeded once,

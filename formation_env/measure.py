@@ -63,10 +63,10 @@ LEADER_ACCELERATION_Y = _at("leader_acceleration_y")
 LEADER_TURN_ACCELERATION = _at("leader_turn_acceleration")
 OWN_DISTANCE, SIN_BEARING, COS_BEARING = _at("distance"), _at("sin_bearing"), _at("cos_bearing")
 SLIP_RATIO_RIGHT, SLIP_RATIO_LEFT = _at("slip_ratio_right"), _at("slip_ratio_left")
-SLIP_ANGLE, MU_ESTIMATE = _at("slip_angle"), _at("mu_estimate")
+SLIP_ANGLE, TRUE_MU = _at("slip_angle"), _at("true_mu")
 BASE_SIZE = len(observation_spec.block(None))
 SLIP_SIZE = len(observation_spec.block("slip_signals"))
-MU_SIZE = len(observation_spec.block("mu_estimate"))
+MU_SIZE = len(observation_spec.block("true_mu"))
 
 
 @njit(cache=True)
@@ -145,7 +145,7 @@ def measure(sim, motion, errors):
 OBSERVATION_OPTIONS = np.dtype(
     [
         ("slip_signals", "?"),  # the slip_signals block
-        ("mu_estimate", "?"),  # the mu_estimate block
+        ("true_mu", "?"),  # the true_mu block
         ("limit", "f8"),  # learner observations are clipped to ±limit (NaN → 0)
         ("com_offset", "f8"),  # d, m (the model the observation is built with)
         ("wheel_radius", "f8"),  # r, m
@@ -161,13 +161,13 @@ def observation_options(
     robot: RobotParams,
     traction: TractionParams,
     slip_signals: bool,
-    mu_estimate: bool,
+    true_mu: bool,
     limit: float = math.inf,
 ) -> np.ndarray:
     """The read-only :data:`OBSERVATION_OPTIONS` bundle (cached: the same array each call)."""
     options = np.zeros(1, dtype=OBSERVATION_OPTIONS)
     options[0] = (
-        slip_signals, mu_estimate, limit, robot.com_offset, robot.wheel_radius, robot.half_axle,
+        slip_signals, true_mu, limit, robot.com_offset, robot.wheel_radius, robot.half_axle,
         traction.velocity_epsilon,
     )  # fmt: skip
     options.setflags(write=False)
@@ -214,9 +214,7 @@ def finite(value, limit):
 def observation_size(option):
     """The size of the built-in observation with one OBSERVATION_OPTIONS record's blocks."""
     return (
-        BASE_SIZE
-        + (SLIP_SIZE if option.slip_signals else 0)
-        + (MU_SIZE if option.mu_estimate else 0)
+        BASE_SIZE + (SLIP_SIZE if option.slip_signals else 0) + (MU_SIZE if option.true_mu else 0)
     )
 
 
@@ -269,5 +267,5 @@ def _fill(o, motion, e, f, parents, desired_distance, desired_bearing, plant, op
         else:
             o[n + SLIP_RATIO_RIGHT] = o[n + SLIP_RATIO_LEFT] = o[n + SLIP_ANGLE] = 0.0
         n += SLIP_SIZE
-    if option.mu_estimate:
-        o[n + MU_ESTIMATE] = me[MU]
+    if option.true_mu:
+        o[n + TRUE_MU] = me[MU]

@@ -5,9 +5,9 @@ faces' docstrings (a test checks them against :func:`markdown_table`) and the fi
 trained model records.
 
 Entries come in blocks, in this order: the always-present block, then one block per option
-that is on (``slip_signals``, ``mu_estimate``, ``residual``), then the user's extra entries
-(:class:`formation_env.hooks.ObservationTerm`). Adding a built-in entry is one line here plus
-its computation in :func:`formation_env.measure._fill` (``o[NAME] = ...``).
+that is on (``slip_signals``, ``true_mu``, ``residual``, ``estimated_mu``), then the user's
+extra entries (:class:`formation_env.hooks.ObservationTerm`). Adding a built-in entry is one
+line here plus its computation in :func:`formation_env.measure._fill` (``o[NAME] = ...``).
 
 Pure Python on purpose: the docs and tools read it without compiling anything.
 """
@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-OPTIONS = ("slip_signals", "mu_estimate", "residual")
+OPTIONS = ("slip_signals", "true_mu", "residual", "estimated_mu")
 """The EnvConfig flags that add a block of entries, in block order."""
 
 
@@ -59,13 +59,14 @@ FIELDS: tuple[ObservationField, ...] = (
     ),  # fmt: skip
     _F("slip_ratio_left", "slip ratio sr2, left", "—", "slip_signals"),  # fmt: skip
     _F("slip_angle", "slip angle sa", "rad", "slip_signals"),
-    _F("mu_estimate", "μ under the robot (exact)", "—", "mu_estimate"),  # fmt: skip
+    _F("true_mu", "μ under the robot (exact: privileged)", "—", "true_mu"),  # fmt: skip
     _F(
         "residual_action_0", "residual baseline: τ_R/τ_max or v/v_max", "—", "residual"
     ),  # fmt: skip
     _F(
         "residual_action_1", "residual baseline: τ_L/τ_max or ω/ω_max", "—", "residual"
     ),  # fmt: skip
+    _F("estimated_mu", "μ̂, the robot's online estimate", "—", "estimated_mu"),  # fmt: skip
 )
 
 
@@ -87,12 +88,14 @@ def position(name: str) -> int:
 
 def fields(
     slip_signals: bool = False,
-    mu_estimate: bool = False,
+    true_mu: bool = False,
     residual: bool = False,
     extra: Sequence[ObservationField] = (),
+    estimated_mu: bool = False,
 ) -> tuple[ObservationField, ...]:
     """Every entry of the observation with these options, in order."""
-    on = {"slip_signals": slip_signals, "mu_estimate": mu_estimate, "residual": residual}
+    on = {"slip_signals": slip_signals, "true_mu": true_mu, "residual": residual,
+          "estimated_mu": estimated_mu}  # fmt: skip
     out = block(None)
     for option in OPTIONS:
         if on[option]:

@@ -61,6 +61,7 @@ class FormationView:
     traction: TractionParams
     offset: float  # look-ahead distance from the axle centre P0: L or L + d, m
     mu_scale: float = 1.0  # the told μ over the true μ (the buffer holds the truth)
+    noisy_sensors: bool = False  # the scenario's sensors are noisy (formation_env.sensor_noise)
 
     position = _channels("motion", measure.POSITION, 2, "(B, R, 2) reference point: P0 "
                          "(kinematic) or Pc, m")  # fmt: skip
@@ -146,6 +147,7 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
             "traction": s.model_traction,
             "offset": sim.look_ahead_offset,
             "mu_scale": s.controller_model.mu_scale,
+            "noisy_sensors": s.sensor_noise.active,
         }
     # The frozen dataclass's fields set directly: its __init__ (one object.__setattr__ per
     # field) cost ~2 µs a step at batch 1. Every field is set, as __init__ would.
@@ -165,17 +167,17 @@ _VIEW_CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 # --- the follower observation vector of the RL faces (declared in observation_spec) --------
 def observation_fields(
-    slip_signals: bool = False, mu_estimate: bool = False, residual: bool = False
+    slip_signals: bool = False, true_mu: bool = False, residual: bool = False
 ) -> tuple[observation_spec.ObservationField, ...]:
     """Every entry of the follower observation with these options, in order (see
     :mod:`formation_env.observation_spec`)."""
-    return observation_spec.fields(slip_signals, mu_estimate, residual)
+    return observation_spec.fields(slip_signals, true_mu, residual)
 
 
 def follower_observations(
     view: FormationView,
     slip_signals: bool = False,
-    mu_estimate: bool = False,
+    true_mu: bool = False,
     residual_action: np.ndarray | None = None,
 ) -> np.ndarray:
     """(B, F, n) follower observations in each follower's own frame, entries as
@@ -183,7 +185,7 @@ def follower_observations(
     :func:`formation_env.measure.observations`). ``residual_action`` (B, F, 2): the residual
     baseline's NORMALISED action on this view, appended (the ``residual`` block). Not yet
     finite-clipped: see :func:`formation_env.episode.finite_observations`."""
-    options = measure.observation_options(view.robot, view.traction, slip_signals, mu_estimate)
+    options = measure.observation_options(view.robot, view.traction, slip_signals, true_mu)
     observations = measure.observations(
         view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
         PLANTS[view.plant], options,

@@ -72,9 +72,10 @@ class FormationParallelEnv(ParallelEnv):
     | 19 | ``slip_ratio_right`` | [``slip_signals``] slip ratio sr1, right (0 if no slip) | — |
     | 20 | ``slip_ratio_left`` | [``slip_signals``] slip ratio sr2, left | — |
     | 21 | ``slip_angle`` | [``slip_signals``] slip angle sa | rad |
-    | 22 | ``mu_estimate`` | [``mu_estimate``] μ under the robot (exact) | — |
+    | 22 | ``true_mu`` | [``true_mu``] μ under the robot (exact: privileged) | — |
     | 23 | ``residual_action_0`` | [``residual``] residual baseline: τ_R/τ_max or v/v_max | — |
     | 24 | ``residual_action_1`` | [``residual``] residual baseline: τ_L/τ_max or ω/ω_max | — |
+    | 25 | ``estimated_mu`` | [``estimated_mu``] μ̂, the robot's online estimate | — |
 
     The entries of an option that is off are absent (later blocks move up); the user's
     ``extra_observations`` (formation_env.hooks) come last. ``observation_noise`` adds seeded
@@ -114,9 +115,14 @@ class FormationParallelEnv(ParallelEnv):
 
     - ``action_type``: "torque" or "unicycle" (default: "torque", "unicycle" if kinematic);
     - ``reward``: ``RewardWeights`` (or a dict of its fields); ``team_reward``: bool;
-    - ``slip_signals``, ``mu_estimate``: bool, the optional observation blocks;
+    - ``slip_signals``, ``true_mu`` (the true μ: privileged), ``estimated_mu`` (each follower's
+      online estimate, formation_env.estimation; the slip plant): bool, the optional
+      observation blocks (``mu_estimate``, the old name of ``true_mu``, still works, with a
+      DeprecationWarning);
     - ``observation_noise`` (std, ≥ 0), ``observation_delay`` (control steps, 0–1000);
-    - ``action_delay``: control steps (0–1000) before the learners' commands act;
+    - ``action_delay``: control steps (0–1000) before the learners' commands act (the
+      scenario's ``action_delay`` and ``sensor_noise`` are met by every follower, scripted or
+      learning: formation_env.sensor_noise);
     - ``leader_policy``: a leader baseline's name (default: the scenario's);
     - ``residual``: a follower baseline's name, the learner's action is added to its action;
       ``residual_scale`` in (0, 1] scales the learner's part;

@@ -22,6 +22,7 @@ import numpy as np
 from formation_env.controller_model import ControllerModel
 from formation_env.field_types import ScenarioError, coerce_fields, unknown_field
 from formation_env.params import InnerLoopParams, RobotParams, SimParams, TractionParams
+from formation_env.sensor_noise import NOISE_LEVELS, SensorNoise
 
 PLANTS = ("kinematic", "rigid", "slip")
 HEADING_LIMIT = 1e3
@@ -235,8 +236,19 @@ class Scenario:
     randomization: Randomization | None = None
     controller_model: ControllerModel = field(default_factory=ControllerModel)
     """What the model-based laws are told (model mismatch; formation_env.controller_model)."""
+    sensor_noise: SensorNoise = field(default_factory=SensorNoise)
+    """The robots' measurement errors, met by every policy (formation_env.sensor_noise); a
+    name of ``NOISE_LEVELS`` ("none", "low", "high") is accepted."""
+    action_delay: int = 0
+    """Control steps (0–1000) between every follower's command and the plant: baselines and
+    learners alike (the env option ``action_delay`` adds to it for the learners)."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.sensor_noise, str):
+            if self.sensor_noise not in NOISE_LEVELS:
+                raise ScenarioError(self._owner, "sensor_noise", self.sensor_noise,
+                                    f"a SensorNoise or one of {list(NOISE_LEVELS)}")  # fmt: skip
+            object.__setattr__(self, "sensor_noise", NOISE_LEVELS[self.sensor_noise])
         coerce_fields(self, self._owner)
         self._validate()
 
@@ -267,6 +279,8 @@ class Scenario:
         self._validate_starts(owner)
         if not self.sim.control_dt <= self.episode_length <= 1e6:
             _fail(owner, "episode_length", self.episode_length, f"[{self.sim.control_dt}, 1e6] s")
+        if not 0 <= self.action_delay <= 1000:
+            _fail(owner, "action_delay", self.action_delay, "[0, 1000] control steps")
         for name in ("formation_broken_distance", "collision_radius"):
             value = getattr(self, name)
             if value is not None and not 0.0 < value < 1e6:

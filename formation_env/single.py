@@ -32,7 +32,8 @@ class FollowerEnv(gym.Env):
     ## Observation Space
     ``Box(-1e6, 1e6, (n,), float32)``: the follower observation whose table is in
     :class:`formation_env.pettingzoo_env.FormationParallelEnv` (19 entries, +3 with
-    ``slip_signals``, +1 with ``mu_estimate``, +2 with ``residual``; declared in
+    ``slip_signals``, +1 with ``true_mu``, +2 with ``residual``, +1 with ``estimated_mu``;
+    declared in
     ``formation_env.observation_spec``).
 
     ## Rewards
@@ -52,7 +53,8 @@ class FollowerEnv(gym.Env):
     ``scenario`` (preset name, file or Scenario), ``follower`` (index into the followers),
     ``teammates`` (the other followers' baseline), ``render_mode``, and the overrides of
     ``parallel_env``: Scenario fields and the EnvConfig fields ``action_type``, ``reward``,
-    ``team_reward``, ``slip_signals``, ``mu_estimate``, ``observation_noise``,
+    ``team_reward``, ``slip_signals``, ``true_mu``, ``estimated_mu`` (``mu_estimate``: the
+    old name of ``true_mu``), ``observation_noise``,
     ``observation_delay``, ``action_delay``, ``leader_policy``, ``residual``,
     ``residual_scale``, ``extra_observations``, ``extra_rewards``, and ``max_cycles`` (the
     episode length in env steps, applied after the other overrides) (see

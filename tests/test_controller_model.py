@@ -50,9 +50,9 @@ def test_the_learners_see_the_true_mu_at_reset_and_after_a_step():
     from formation_env.observe import observation_fields
 
     told = get_scenario("paper_b_mu07").replace(controller_model=ControllerModel(mu_scale=1.3))
-    env = parallel_env(told, mu_estimate=True)
+    env = parallel_env(told, true_mu=True)
     observations, _ = env.reset(seed=0)
-    index = [f.name for f in observation_fields(mu_estimate=True)].index("mu_estimate")
+    index = [f.name for f in observation_fields(true_mu=True)].index("true_mu")
     agent = env.agents[0]
     seen = [observations[agent][index]]
     for _ in range(3):

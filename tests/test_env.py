@@ -190,7 +190,7 @@ def test_unknown_names_raise_listing_the_valid_ones():
 def test_observation_table_matches_the_vector():
     from formation_env.observation_spec import block
 
-    e = parallel_env("paper_b_mu07", slip_signals=True, mu_estimate=True, **FAST)
+    e = parallel_env("paper_b_mu07", slip_signals=True, true_mu=True, **FAST)
     obs, _ = e.reset(seed=0)
     assert obs["follower_0"].shape == (len(block(None)) + 4,)
     assert obs["follower_0"][-1] == pytest.approx(0.7)  # μ

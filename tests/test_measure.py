@@ -93,7 +93,7 @@ def test_view_equals_the_numpy_quantities(name, plant, action_type):
 def test_observations_equal_the_numpy_formulas(name, plant, action_type):
     sim = _sim(name, plant, action_type)
     view = formation_view(sim)
-    obs = follower_observations(view, slip_signals=True, mu_estimate=True)
+    obs = follower_observations(view, slip_signals=True, true_mu=True)
     assert obs.shape == (5, sim.scenario.num_followers, len(observation_fields(True, True)))
     parents = view.parents[1:]
     heading = view.heading[:, 1:]

@@ -25,7 +25,7 @@ def test_gymnasium_docstring_counts_are_the_spec():
     sizes = {option: len(spec.block(option)) for option in (None, *spec.OPTIONS)}
     doc = " ".join(FollowerEnv.__doc__.split())
     assert f"({sizes[None]} entries, +{sizes['slip_signals']} with ``slip_signals``" in doc
-    assert f"+{sizes['mu_estimate']} with ``mu_estimate``" in doc
+    assert f"+{sizes['true_mu']} with ``true_mu``" in doc
     assert f"+{sizes['residual']} with ``residual``" in doc
 
 
@@ -69,7 +69,7 @@ def test_compiled_entries_by_name(slip, mu):
         "cos_bearing": np.cos(view.bearing),
     }
     if mu:
-        expected["mu_estimate"] = view.mu[:, 1:]
+        expected["true_mu"] = view.mu[:, 1:]
     if slip:
         v0 = view.forward_speed[:, 1:]
         ground = v0 - sim.scenario.robot.half_axle * view.turn_rate[:, 1:]
@@ -81,14 +81,14 @@ def test_compiled_entries_by_name(slip, mu):
 
 
 @pytest.mark.parametrize(
-    "options", [{}, {"slip_signals": True}, {"mu_estimate": True}, {"residual": "lpsi_io"}]
+    "options", [{}, {"slip_signals": True}, {"true_mu": True}, {"residual": "lpsi_io"}]
 )
 def test_every_face_sizes_its_space_from_the_spec(options):
     from formation_env import make_vec_env, parallel_env
 
     flags = {
         "slip_signals": options.get("slip_signals", False),
-        "mu_estimate": options.get("mu_estimate", False),
+        "true_mu": options.get("true_mu", False),
         "residual": "residual" in options,
     }
     n = len(spec.fields(**flags))

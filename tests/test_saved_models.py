@@ -19,7 +19,7 @@ from train.evaluate import run_episodes
 
 SCENARIO = "paper_b_mu07"
 METADATA = {"algo": "ppo", "action_type": "torque", "slip_signals": False,
-            "mu_estimate": False, "residual": None}  # fmt: skip
+            "true_mu": False, "residual": None}  # fmt: skip
 
 
 def _env():

@@ -332,10 +332,13 @@ def training_families(config: ESConfig) -> tuple[list[Any], EnvConfig]:
 
     unpairable = {
         "observation_noise": env_config.observation_noise > 0,
+        "estimated_mu (its estimator draws sensor noise)": env_config.estimated_mu,
         f"residual {env_config.residual!r} (draws its own sensor noise)": baselines.make(
             env_config.residual
         ).stochastic,
     }
+    families = [resolve(scenario, dict(f))[0] for f in config.formations] or [scenario]
+    unpairable["the scenario's sensor_noise"] = any(f.sensor_noise.active for f in families)
     refused = [name for name, bad in unpairable.items() if bad]
     if refused:
         raise ValueError(
@@ -343,7 +346,7 @@ def training_families(config: ESConfig) -> tuple[list[Any], EnvConfig]:
             "members of a pair would not meet the same episodes; train such a follower "
             "without it"
         )
-    return [resolve(scenario, dict(f))[0] for f in config.formations] or [scenario], env_config
+    return families, env_config
 
 
 def train(config: ESConfig) -> dict[str, Any]:
