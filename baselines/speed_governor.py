@@ -7,11 +7,15 @@ Per formation, every control step, from what the robots measure:
   most the ground can give (μ as the laws are told, ``FormationView.mu``);
 - the formation error, the largest |l − l_d| of its followers.
 The governor lowers the speed factor s ∈ [s_min, 1] toward
-    s* = 1 − k_η max(0, max η − η₀) − k_e max(0, max |l − l_d| − e₀)
+    s* = min(1 − k_η max(0, max η − η₀) − k_e max(0, max |l − l_d| − e₀), v_corner / v_d)
 at most ``slow_rate`` per second and raises it back at most ``recover_rate`` per second; the
 wrapped leader law is handed the desired speed s v_d (its own path following is unchanged), and
-the followers see the slower leader in its broadcast as always. The corner preview needs the
-path (``path`` or ``scenario``); without either only the friction-use and error terms act.
+the followers see the slower leader in its broadcast as always. The corner preview
+(:meth:`LeaderSpeedGovernor.corner_speed`) needs the path (``path`` or ``scenario``); without
+either only the friction-use and error terms act. It is sized for the whole formation, not the
+leader alone: a follower w metres outside the leader's path runs a turn of Δθ over ℓ metres on
+a radius larger by w, so it must go 1 + w Δθ/ℓ times faster than the leader and uses that much
+more friction at the same leader speed.
 """
 
 from __future__ import annotations
@@ -43,6 +47,20 @@ STRAIGHT = 0.15
 """rad: a heading change within the preview below this is no turn."""
 
 
+def formation_width(view: FormationView) -> float:
+    """The largest lateral offset (m) of a desired slot from the leader's path: each follower's
+    slot l_d (cos ψ_d, sin ψ_d) from its direct leader's, composed down the tree in the
+    leader's frame (the formation at rest on a straight line)."""
+    parents = view.parents
+    lateral = np.zeros(parents.size)
+    for j in range(1, parents.size):
+        f = j - 1
+        lateral[j] = lateral[parents[j]] + view.desired_distance[f] * np.sin(
+            view.desired_bearing[f]
+        )
+    return float(np.abs(lateral).max())
+
+
 class LeaderSpeedGovernor(Policy):
     """Any leader law with a traction-aware formation speed (see the module doc)."""
 
@@ -61,7 +79,7 @@ class LeaderSpeedGovernor(Policy):
         friction_gain: float = 2.0,
         error_threshold: float = 0.5,
         error_gain: float = 0.5,
-        min_factor: float = 0.2,
+        min_factor: float = 0.1,
         slow_rate: float = 1.0,
         recover_rate: float = 0.1,
         corner_length: float = 1.0,
@@ -92,9 +110,11 @@ class LeaderSpeedGovernor(Policy):
         )
         self.factor: np.ndarray | None = None
         self._headings: list | None = None
+        self._width: float | None = None  # the formation's widest slot beside the leader's path
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         super().reset(view, mask)
+        self._width = formation_width(view)
         if self.factor is None or mask is None or self.factor.shape != (view.batch_size,):
             self.factor = np.ones(view.batch_size)
         else:
@@ -121,9 +141,10 @@ class LeaderSpeedGovernor(Policy):
     def corner_speed(self, view: FormationView) -> np.ndarray:
         """(B,) the fastest speed from which the leader can still slow for the turns ahead: a
         turn of Δθ (the path's heading change from the leader's closest point to ``preview``
-        metres further) taken over ``corner_length`` metres at a friction use η₀ allows
-        v_c = √(η₀ μ g ℓ / Δθ), and braking at ``braking_use`` μ g over the D metres before it
-        allows √(v_c² + 2 a D)."""
+        metres further) taken over ``corner_length`` metres ℓ at a friction use η₀ allows the
+        formation's outermost robot, w metres beside the path (:func:`formation_width`),
+        v_c = √(η₀ μ g ℓ / (Δθ (1 + w Δθ/ℓ))) at the leader, and braking at ``braking_use``
+        μ g over the D metres before it allows √(v_c² + 2 a D)."""
         if self._headings is None:  # the unwrapped heading against arc length, once per path
             self._headings = []
             for path in self.path.paths:
@@ -143,8 +164,10 @@ class LeaderSpeedGovernor(Policy):
             start = here.arc_length[rows]
             now = np.interp(start, arc, heading)[:, None]
             turn[rows] = np.abs(np.interp(start[:, None] + distance, arc, heading) - now)
+        width = formation_width(view) if self._width is None else self._width
+        outer = 1.0 + width * turn / self.corner_length  # the outermost robot's speed ratio
         with np.errstate(divide="ignore"):
-            corner = self.friction_use * mu * GRAVITY * self.corner_length / turn
+            corner = self.friction_use * mu * GRAVITY * self.corner_length / (turn * outer)
         allowed = np.sqrt(corner + 2 * self.braking_use * mu * GRAVITY * distance)
         return np.where(turn < STRAIGHT, np.inf, allowed).min(axis=1)
 

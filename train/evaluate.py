@@ -34,6 +34,7 @@ import agents
 from baselines.base import Policy
 from formation_env import reward as reward_module
 from formation_env.episode import EnvConfig, FormationEpisodes
+from formation_env.observe import formation_view
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
 
@@ -85,8 +86,11 @@ def run_episodes(
     seed: int,
     progress: Callable[[int], None] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Per-episode metrics (see the module docstring) plus ``mu`` (N,) and ``procrustes``
-    (T, N) float32, the capped d_P time series.
+    """Per-episode metrics (see the module docstring) plus ``mu`` (N,), ``procrustes``
+    (T, N) float32, the capped d_P time series, and ``leader_progress`` (N,): how far along its
+    path (m of arc length) the leader's look-ahead point is at the end, beside
+    ``nominal_progress`` (N,), its desired speed × the episode length (a speed governor's
+    cost).
 
     The episodes are stepped by the environment's own batched episode primitive
     (:class:`formation_env.episode.FormationEpisodes`, the one every face uses), so the
@@ -126,6 +130,8 @@ def run_episodes(
         if progress is not None:
             progress(1)
     counted = np.maximum(lived, 1)
+    truth = formation_view(run.sim)  # the view may carry the scenario's sensor noise
+    progress = scenario.make_path_pool().query(truth.look_ahead[:, 0], None, run.sim.path_index)
     return {
         "procrustes_mean": series.mean(axis=0).astype(float),
         "procrustes_final": series[-1].astype(float),
@@ -136,6 +142,8 @@ def run_episodes(
         "broken": (~alive).astype(float),
         "mu": run.sim.base_mu.copy(),
         "procrustes": series,
+        "leader_progress": np.asarray(progress.arc_length, dtype=float),
+        "nominal_progress": run.sim.leader_speed * steps * scenario.sim.control_dt,
     }
 
 
