@@ -10,8 +10,9 @@ formations step as usual in that call; the finished one is stepped once more and
 which overwrites the extra step.)
 
 With ``global_state=True`` each slot's observation is its own observation (n entries) followed
-by the formation's global state: every learner's observation, in follower order (F·n entries) —
-what a centralised critic (MAPPO) reads; the actor must read only the first n entries
+by the formation's global state: every learner's observation, in follower order (F·n entries),
+then the parallel env's ``state()`` (every robot's plant state, leader first, SI units) — what
+a centralised critic (MAPPO) reads; the actor must read only the first n entries
 (``local_size``). Infos are empty dicts (the batched step info is ``last_info``): per-slot info
 traffic would cost more than the physics at thousands of slots.
 """
@@ -59,7 +60,8 @@ class FormationSlotVectorEnv(gym.vector.VectorEnv):
         self.followers = self.episodes.num_followers
         self.local_size = self.episodes.observation_size
         self.global_state = bool(global_state)
-        size = self.local_size * (1 + self.followers if self.global_state else 1)
+        self.state_size = self.episodes.sim.state[0].size if self.global_state else 0
+        size = self.local_size * (1 + self.followers if self.global_state else 1) + self.state_size
         self.num_envs = num_formations * self.followers
         self.single_observation_space = spaces.Box(
             -OBSERVATION_LIMIT, OBSERVATION_LIMIT, (size,), np.float32
@@ -76,9 +78,11 @@ class FormationSlotVectorEnv(gym.vector.VectorEnv):
         """(B, F, n) → (B·F, size) float32, with the formation's global state when asked."""
         observations = np.asarray(observations, dtype=np.float32)
         if self.global_state:
-            shared = observations.reshape(self.num_formations, 1, -1)
+            state = self.episodes.sim.state.reshape(self.num_formations, -1)
+            state = np.clip(state, -OBSERVATION_LIMIT, OBSERVATION_LIMIT).astype(np.float32)
+            shared = np.concatenate([observations.reshape(self.num_formations, -1), state], -1)
             shared = np.broadcast_to(
-                shared, (self.num_formations, self.followers, shared.shape[-1])
+                shared[:, None, :], (self.num_formations, self.followers, shared.shape[-1])
             )
             observations = np.concatenate([observations, shared], axis=-1)
         return observations.reshape(self.num_envs, -1)

@@ -34,17 +34,20 @@ def test_next_step_autoreset_of_a_finished_formation():
     assert not truncated.any() and (rewards != 0).any()
 
 
-def test_global_state_is_every_followers_observation_in_order():
+def test_global_state_is_every_followers_observation_in_order_then_the_state():
     env = make_slot_vector_env("random", 2, global_state=True)
     local, _ = make_slot_vector_env("random", 2).reset(seed=4)
     observations, _ = env.reset(seed=4)
     n, f = env.local_size, env.followers
-    assert observations.shape == (2 * f, n * (1 + f))
+    state = env.episodes.sim.state.reshape(2, -1).astype(np.float32)  # parallel_env's state()
+    assert env.state_size == state.shape[1] == 3 * 8  # 3 robots of the slip plant
+    assert observations.shape == (2 * f, n * (1 + f) + env.state_size)
     np.testing.assert_array_equal(observations[:, :n], local)
     for slot in range(2 * f):
         formation = slot // f
         expected = local[formation * f : (formation + 1) * f].reshape(-1)
-        np.testing.assert_array_equal(observations[slot, n:], expected)
+        np.testing.assert_array_equal(observations[slot, n : n * (1 + f)], expected)
+        np.testing.assert_array_equal(observations[slot, n * (1 + f) :], state[formation])
     assert env.single_observation_space.contains(observations[0])
 
 

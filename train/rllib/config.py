@@ -5,7 +5,8 @@ Each env runner steps ``num_formations`` formations in ONE BatchSim, exposed to 
 Gymnasium VectorEnv of B·F follower slots (:mod:`formation_env.slot_vector`); every slot is a
 sample of the one shared follower policy (IPPO with parameter sharing is single-agent PPO over
 the slots). ``centralised_critic`` makes it MAPPO: the critic also reads the formation's global
-state (:class:`train.rllib.module.FollowerPPOModule`).
+state, every follower's observation and the env's ``state()``
+(:class:`train.rllib.module.FollowerPPOModule`, :mod:`formation_env.slot_vector`).
 """
 
 from __future__ import annotations
