@@ -21,8 +21,9 @@ import numpy as np
 
 from agents.policy import Normalization
 
-PLAIN_OPTIONS = ("action_type", "slip_signals", "true_mu", "estimated_mu")
-"""The env options a plain SB3 zip may be given (it has no sidecar that records them)."""
+PLAIN_OPTIONS = ("action_type", "slip_signals", "true_mu", "estimated_mu", "mu_estimate")
+"""The env options a plain SB3 zip may be given (it has no sidecar that records them);
+``mu_estimate`` is the old name of ``true_mu``."""
 
 
 class ModelFileError(ValueError):
@@ -86,7 +87,7 @@ def plain_metadata(algo: str, options: dict[str, Any] | None) -> dict[str, Any]:
         "algo": algo,
         "action_type": options.get("action_type", "torque"),
         "slip_signals": bool(options.get("slip_signals", False)),
-        "true_mu": bool(options.get("true_mu", False)),
+        "true_mu": bool(options.get("true_mu", options.get("mu_estimate", False))),
         "estimated_mu": bool(options.get("estimated_mu", False)),
         "residual": None,
         "residual_scale": 1.0,

@@ -10,6 +10,7 @@ and actuation delay are properties of the environment, not of the policy: they a
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -47,6 +48,27 @@ class Normalization:
             return cls(data["mean"], data["var"], float(data["clip"]), float(data["epsilon"]))
 
 
+def renamed_options(metadata: dict[str, Any]) -> dict[str, Any]:
+    """A copy of a saved model's metadata with the old name of ``true_mu`` (``mu_estimate``,
+    which always appended the true μ) renamed, in the options and in the observation field
+    names, with a FutureWarning when the model used it."""
+    metadata = dict(metadata)
+    if "mu_estimate" in metadata:
+        used = bool(metadata.pop("mu_estimate"))
+        metadata.setdefault("true_mu", used)
+        if used:
+            warnings.warn(
+                "this model was saved with mu_estimate, now named true_mu (the true μ under "
+                "the robot); it loads as a true_mu model",
+                FutureWarning,
+                stacklevel=3,
+            )
+    fields = metadata.get("observation_fields")
+    if fields is not None:
+        metadata["observation_fields"] = ["true_mu" if f == "mu_estimate" else f for f in fields]
+    return metadata
+
+
 class LearnedPolicy(Policy):
     """Followers driven by an SB3 model (parameter sharing: one model for every follower)."""
 
@@ -67,9 +89,7 @@ class LearnedPolicy(Policy):
         ``extra_observations``: the numpy ``ObservationTerm`` hooks the model was trained with
         (functions are not saved with a model; a compiled term needs the simulator and is
         refused here)."""
-        metadata = dict(metadata)
-        if "mu_estimate" in metadata:  # the option's old name (it was always the true μ)
-            metadata.setdefault("true_mu", metadata.pop("mu_estimate"))
+        metadata = renamed_options(metadata)
         compiled = [t.name for t in extra_observations if t.compiled]
         if compiled:
             raise ValueError(

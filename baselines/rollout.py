@@ -64,7 +64,7 @@ def rollout(
     sensors = None
     if noise.active:
         sensors = Sensing(sim, noise, None if seed is None else sensor_seed(seed))
-    delay = DelayLine(scenario.action_delay, (batch_size, scenario.num_followers, 2))
+    delay = DelayLine(scenario.actuation_delay, (batch_size, scenario.num_followers, 2))
 
     def look() -> tuple[FormationView, FormationView]:
         """(what the policies read, the truth)."""

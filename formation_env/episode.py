@@ -59,7 +59,7 @@ class EnvConfig:
     IMU and a ground-speed sensor with the estimator's default noise, seeded by reset)."""
     mu_estimate: bool | None = None
     """Deprecated name of ``true_mu`` (it always appended the true μ): accepted with a
-    DeprecationWarning."""
+    FutureWarning."""
     observation_noise: float = 0.0
     """Std of Gaussian noise added to every observation entry (seeded by reset)."""
     observation_delay: int = 0
@@ -89,7 +89,7 @@ class EnvConfig:
             warnings.warn(
                 "EnvConfig.mu_estimate is renamed true_mu (it is the true μ under the robot); "
                 "for the robot's own online estimate use estimated_mu",
-                DeprecationWarning,
+                FutureWarning,  # shown by default: the callers are the faces, not user code
                 stacklevel=3,
             )
             object.__setattr__(self, "true_mu", bool(self.true_mu or self.mu_estimate))
@@ -122,6 +122,39 @@ class EnvConfig:
 
 
 CONFIG_FIELDS = tuple(f.name for f in fields(EnvConfig))
+
+
+def merge_rows(target: Any, source: Any, rows: np.ndarray, batch: int, seen=None) -> None:
+    """Copy rows ``rows`` of every per-formation array of ``source`` (a copy of ``target`` that
+    acted since) into ``target``, in place: arrays whose first axis is the batch, inside
+    attributes, tuples, lists and nested objects. Random generators are left alone: a partial
+    reset must not shift the noise of the formations it does not reset."""
+    if isinstance(target, np.ndarray):
+        if target.ndim and target.shape[0] == batch and target.flags.writeable:
+            target[rows] = source[rows]
+        return
+    seen = set() if seen is None else seen
+    if id(target) in seen:
+        return
+    seen.add(id(target))
+    if isinstance(target, tuple | list):
+        for mine, theirs in zip(target, source, strict=True):
+            merge_rows(mine, theirs, rows, batch, seen)
+        return
+    if (
+        isinstance(target, np.random.Generator)
+        or callable(target)
+        or not hasattr(target, "__dict__")
+    ):
+        return
+    for name, value in vars(target).items():
+        if isinstance(value, np.ndarray) and value.ndim and value.shape[0] == batch:
+            if not value.flags.writeable:  # replace a read-only array by a merged copy
+                merged = value.copy()
+                merged[rows] = getattr(source, name)[rows]
+                setattr(target, name, merged)
+                continue
+        merge_rows(value, getattr(source, name), rows, batch, seen)
 
 
 class ActionTypeError(TypeError, ValueError):
@@ -376,8 +409,16 @@ class FormationEpisodes:
         # the scenario's sensors (every policy reads through them) and command delays
         noise = scenario.sensor_noise
         self._sensing = sensing.Sensing(self.sim, noise) if noise.active else None
+        compiled = [t.name for t in (*config.extra_observations, *config.extra_rewards)
+                    if t.compiled]  # fmt: skip
+        if self._sensing is not None and compiled:
+            raise ValueError(
+                f"EnvConfig: the compiled hooks {compiled} read the simulator's true state, and "
+                f"scenario {scenario.name!r} has sensor noise; give numpy terms instead "
+                "(observation terms read the noisy view, reward terms the truth)"
+            )
         self._follower_delay = sensing.DelayLine(
-            scenario.action_delay, (batch_size, scenario.num_followers, 2)
+            scenario.actuation_delay, (batch_size, scenario.num_followers, 2)
         )
         self._learner_delay = sensing.DelayLine(
             self.config.action_delay, (batch_size, self.num_followers, 2)
@@ -412,7 +453,7 @@ class FormationEpisodes:
             # the fused laws read the true measurement, act at once and read the step's own μ
             and self._sensing is None
             and self._estimator is None
-            and self.scenario.action_delay == 0
+            and self.scenario.actuation_delay == 0
             # the fused laws read μ from the step's own measurement, not the view's told μ
             and self.scenario.controller_model.mu_scale == 1.0
             and all(hasattr(policy, "fused_law") for policy in scripted)
@@ -508,17 +549,19 @@ class FormationEpisodes:
     def _extra_rewards(self, terms: np.ndarray, rewards: np.ndarray, computed: bool):
         """The built-in terms (B, F_learn, 5) and rewards with the user's terms added."""
         extra_terms, buffer = self.config.extra_rewards, self._extra[1]
-        columns = hooks.on_view(extra_terms, self.sim.arrays, self.view, buffer, computed)
+        view = self.view if self._sensing is None else self._truth  # rewards read the truth
+        columns = hooks.on_view(extra_terms, self.sim.arrays, view, buffer, computed)
         extra = np.stack(columns, axis=-1)[:, self.learners]
         total = extra.sum(axis=-1)
         if self.config.team_reward:
             total = np.broadcast_to(total.mean(axis=1, keepdims=True), total.shape)
         return np.concatenate([terms, extra], axis=-1), rewards + total
 
-    def _look(self, true_motion: np.ndarray | None = None) -> FormationView:
-        """The view every policy reads: through the scenario's sensors when they are noisy."""
+    def _look(self, rows: np.ndarray | None = None) -> FormationView:
+        """The view every policy reads: through the scenario's sensors when they are noisy
+        (``rows``: the formations a partial reset just started)."""
         if self._sensing is not None:
-            return self._sensing.view(true_motion)
+            return self._sensing.view(rows=rows)
         return formation_view(self.sim)
 
     def _residual_base(self, reset_index: np.ndarray | None) -> np.ndarray:
@@ -529,7 +572,9 @@ class FormationEpisodes:
         if reset_index is None or self._base_full is None:
             self._base_full = self.residual.act(self.view)
         else:
-            fresh = copy.deepcopy(self.residual).act(self.view)
+            copied = copy.deepcopy(self.residual)
+            fresh = copied.act(self.view)
+            merge_rows(self.residual, copied, reset_index, self.batch_size)
             self._base_full = self._base_full.copy()
             self._base_full[reset_index] = fresh[reset_index]
         return self._base_full
@@ -600,7 +645,8 @@ class FormationEpisodes:
                 self._sensing.seed(sensor_seed)
             if self._estimator is not None:
                 self._estimator.reseed(estimator_seed)
-        self.view = self._look()
+        index = np.arange(self.batch_size) if mask is None else np.flatnonzero(mask)
+        self.view = self._look(rows=None if mask is None else index)
         if self._estimator is not None:
             self._estimator.reset(self.view, mask)
         self.leader.reset(self.view, mask)
@@ -611,7 +657,6 @@ class FormationEpisodes:
             self._build_laws(mask)
         self._learner_delay.reset(mask)
         self._follower_delay.reset(mask)
-        index = np.arange(self.batch_size) if mask is None else np.flatnonzero(mask)
         measured = self._measure(reset_index=None if mask is None else index)
         return self._push(measured, reset_index=index)
 
@@ -735,6 +780,7 @@ class FormationEpisodes:
             self.__dict__["view"] = measured_view(sim, motion, errors)
         else:  # what the robots' sensors read of the step just taken
             self.__dict__["view"] = self._sensing.view(motion)
+            self._truth = measured_view(sim, motion, errors)  # what the reward terms read
         fused = self._fused is not None
         if not fast:
             observations = self._measure(computed=fused)

@@ -287,8 +287,7 @@ class SlipEstimator:
         fresh.update(view)
         self.state[rows] = fresh.state[rows]
         self.estimates[rows] = fresh.estimates[rows]
-        self._rng = fresh._rng
-        return self.estimates
+        return self.estimates  # its own noise stream untouched: the others' draws do not shift
 
     def reset(self, view, mask: np.ndarray | None = None) -> None:
         """Forget the formations in ``mask`` (all by default). The noise generator is seeded once,

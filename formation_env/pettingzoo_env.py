@@ -118,10 +118,10 @@ class FormationParallelEnv(ParallelEnv):
     - ``slip_signals``, ``true_mu`` (the true μ: privileged), ``estimated_mu`` (each follower's
       online estimate, formation_env.estimation; the slip plant): bool, the optional
       observation blocks (``mu_estimate``, the old name of ``true_mu``, still works, with a
-      DeprecationWarning);
+      FutureWarning);
     - ``observation_noise`` (std, ≥ 0), ``observation_delay`` (control steps, 0–1000);
     - ``action_delay``: control steps (0–1000) before the learners' commands act (the
-      scenario's ``action_delay`` and ``sensor_noise`` are met by every follower, scripted or
+      scenario's ``actuation_delay`` and ``sensor_noise`` are met by every follower, scripted or
       learning: formation_env.sensor_noise);
     - ``leader_policy``: a leader baseline's name (default: the scenario's);
     - ``residual``: a follower baseline's name, the learner's action is added to its action;

@@ -239,9 +239,9 @@ class Scenario:
     sensor_noise: SensorNoise = field(default_factory=SensorNoise)
     """The robots' measurement errors, met by every policy (formation_env.sensor_noise); a
     name of ``NOISE_LEVELS`` ("none", "low", "high") is accepted."""
-    action_delay: int = 0
+    actuation_delay: int = 0
     """Control steps (0–1000) between every follower's command and the plant: baselines and
-    learners alike (the env option ``action_delay`` adds to it for the learners)."""
+    learners alike (the env option ``action_delay`` adds to it for the learners only)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.sensor_noise, str):
@@ -279,8 +279,8 @@ class Scenario:
         self._validate_starts(owner)
         if not self.sim.control_dt <= self.episode_length <= 1e6:
             _fail(owner, "episode_length", self.episode_length, f"[{self.sim.control_dt}, 1e6] s")
-        if not 0 <= self.action_delay <= 1000:
-            _fail(owner, "action_delay", self.action_delay, "[0, 1000] control steps")
+        if not 0 <= self.actuation_delay <= 1000:
+            _fail(owner, "actuation_delay", self.actuation_delay, "[0, 1000] control steps")
         for name in ("formation_broken_distance", "collision_radius"):
             value = getattr(self, name)
             if value is not None and not 0.0 < value < 1e6:

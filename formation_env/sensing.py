@@ -33,17 +33,46 @@ class Sensing:
     def __init__(self, sim: BatchSim, noise: SensorNoise, seed=None) -> None:
         self.sim, self.noise = sim, noise
         self._state_std = noise.state_std(sim.plant)
-        self._turn_std = math.sqrt(2.0) * noise.gyro / sim.scenario.sim.control_dt
-        self.rng = np.random.default_rng(seed)
+        robot, dt = sim.scenario.robot, sim.scenario.sim.control_dt
+        # the turn acceleration: the difference of two turn-rate readings over the control step
+        turn_rate_std = {
+            "slip": noise.gyro,  # the gyro
+            "rigid": robot.wheel_radius * noise.encoder / (math.sqrt(2.0) * robot.half_axle),
+            "kinematic": 0.0,  # the turn rate is the (known) command
+        }[sim.plant]
+        self._turn_std = math.sqrt(2.0) * turn_rate_std / dt
+        self._last: tuple[np.ndarray, np.ndarray] | None = None  # the last view's buffers
+        self.seed(seed)
 
     def seed(self, seed) -> None:
-        """Restart the noise from ``seed`` (an int or a SeedSequence)."""
-        self.rng = np.random.default_rng(seed)
+        """Restart the noise from ``seed`` (an int, None or a SeedSequence): one stream for the
+        steps, another for the formations a partial reset starts (so that a reset of some
+        formations never shifts the others' noise)."""
+        sequence = (
+            seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        )
+        steps, resets = sequence.spawn(2)
+        self.rng, self._reset_rng = np.random.default_rng(steps), np.random.default_rng(resets)
 
-    def view(self, true_motion: np.ndarray | None = None) -> FormationView:
+    def view(
+        self, true_motion: np.ndarray | None = None, rows: np.ndarray | None = None
+    ) -> FormationView:
         """A fresh view with this step's errors drawn. ``true_motion``: the true measurement
-        of the current state, when the caller already has it (its accelerations are used)."""
-        sim, rng = self.sim, self.rng
+        of the current state, when the caller already has it (its accelerations are used).
+        ``rows``: only these formations were just reset (the others keep the last view's
+        measurement of the same instant, and their noise stream is not touched)."""
+        partial = rows is not None and self._last is not None
+        motion, errors = self._measure(true_motion, self._reset_rng if partial else self.rng)
+        if partial:
+            last_motion, last_errors = self._last
+            last_motion, last_errors = last_motion.copy(), last_errors.copy()
+            last_motion[rows], last_errors[rows] = motion[rows], errors[rows]
+            motion, errors = last_motion, last_errors
+        self._last = motion, errors
+        return measured_view(self.sim, motion, errors)
+
+    def _measure(self, true_motion, rng) -> tuple[np.ndarray, np.ndarray]:
+        sim = self.sim
         arrays = sim.arrays
         if true_motion is None:
             true_motion, true_errors = measurement_buffers(sim)
@@ -61,7 +90,7 @@ class Sensing:
         motion[..., turn] = true_motion[..., turn] + rng.normal(
             0.0, self._turn_std, motion[..., turn].shape
         )
-        return measured_view(sim, motion, errors)
+        return motion, errors
 
 
 class DelayLine:

@@ -47,10 +47,11 @@ def _numpy_io(view, stiffness, damping, min_distance):
 
 
 def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_distance=0.2,
-                robust=None):  # fmt: skip
+                robust=None, alpha=1.0):  # fmt: skip
     """The slip-sensitive law in numpy; ``previous`` (acc, turn_acc) of all robots, or None.
     ``robust``: the integral sliding-mode outer loop's state dict (K, phi, integral, offset),
-    written out independently of the compiled one."""
+    written out independently of the compiled one. ``alpha``: the broadcast low-pass's gain
+    (1: the raw broadcast)."""
     kp, kv, ki = gains
     if previous is None:
         previous = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
@@ -60,18 +61,22 @@ def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_di
     terms = models.slip_jerk(view.heading[:, 1:], view.velocity[:, 1:], view.turn_rate[:, 1:],
                              view.wheel_speeds[:, 1:], view.mu[:, 1:], view.robot,
                              view.traction)  # fmt: skip
-    jerk = (view.look_ahead_acceleration - previous[0]) / view.control_dt
-    turn_jerk = (view.turn_acceleration - previous[1]) / view.control_dt
-    rho_ddot = terms.acceleration - _parents(view, view.look_ahead_acceleration)
+    acc, turn = view.look_ahead_acceleration, view.turn_acceleration  # the broadcast
+    if alpha != 1.0:  # low-passed, then differenced
+        acc = previous[0] + alpha * (acc - previous[0])
+        turn = previous[1] + alpha * (turn - previous[1])
+    jerk = (acc - previous[0]) / view.control_dt
+    turn_jerk = (turn - previous[1]) / view.control_dt
+    rho_ddot = terms.acceleration - _parents(view, acc)
     z_dot = np.stack([rel.distance_rate, rel.bearing_rate - _parents(view, view.turn_rate)], -1)
     z_ddot = relative.second(rel, rho_dot, rho_ddot)
-    z_ddot[..., 1] -= _parents(view, view.turn_acceleration)
+    z_ddot[..., 1] -= _parents(view, turn)
     e = _errors(view)
     nu = -ki * z_ddot - kv * z_dot - kp * e
     if robust is not None:  # σ from the measured accelerations
-        seen = view.look_ahead_acceleration[:, 1:] - _parents(view, view.look_ahead_acceleration)
+        seen = view.look_ahead_acceleration[:, 1:] - _parents(view, acc)
         seen_ddot = relative.second(rel, rho_dot, seen)
-        seen_ddot[..., 1] -= _parents(view, view.turn_acceleration)
+        seen_ddot[..., 1] -= _parents(view, turn)
         raw = seen_ddot + ki * z_dot + kv * e + kp * robust["integral"]
         if robust["offset"] is None:
             robust["offset"] = raw.copy()
@@ -83,7 +88,7 @@ def _numpy_slip(view, previous, gains=(50.0, 200.5, 102.0), damping=0.05, min_di
     torque = models.damped_torques(rel.jacobian @ terms.wheel_geometry, terms.torque_gain,
                                    terms.torque_gain_at_zero_slip, nu - free, damping)  # fmt: skip
     bound = view.robot.torque_max
-    current = (view.look_ahead_acceleration.copy(), view.turn_acceleration.copy())
+    current = (np.array(acc), np.array(turn))
     torque = np.nan_to_num(torque, nan=0.0)
     if robust is not None:  # anti-windup: σ restarts from zero where a torque saturated
         saturated = (np.abs(torque) > bound).any(axis=-1)
@@ -135,6 +140,18 @@ def test_lpsi_kinematic_equals_the_numpy_law(name, changes):
     for view in _views(name, {**changes}, steps=60):
         np.testing.assert_allclose(law.act(view), _numpy_kinematic(view, (1.3, 0.8)),
                                    rtol=1e-12, atol=1e-12)  # fmt: skip
+
+
+def test_lpsi_slip_with_its_broadcast_filter_equals_the_numpy_law():
+    law = baselines.make("lpsi_slip", jerk_filter=0.1)
+    previous = None
+    for view in _views("paper_b_mu03", TREE, steps=150):
+        torque = law.act(view)
+        alpha = view.control_dt / (0.1 + view.control_dt)
+        expected, previous = _numpy_slip(view, previous, alpha=alpha)
+        np.testing.assert_allclose(torque, expected, rtol=1e-12, atol=1e-12)
+    raw, _ = _numpy_slip(view, previous)
+    assert not np.allclose(raw, expected)  # the filter changed the law
 
 
 @pytest.mark.parametrize("name", ["paper_b_mu03", "paper_b_mu07"])

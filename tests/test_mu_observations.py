@@ -11,10 +11,10 @@ from train.es import ESConfig, training_families
 
 
 def test_the_old_name_still_appends_the_true_mu_with_a_warning():
-    with pytest.warns(DeprecationWarning, match="renamed true_mu"):
+    with pytest.warns(FutureWarning, match="renamed true_mu"):
         config = EnvConfig(mu_estimate=True)
     assert config.true_mu and config.mu_estimate is None
-    with pytest.warns(DeprecationWarning):
+    with pytest.warns(FutureWarning):
         env = parallel_env("paper_b_mu03", mu_estimate=True)
     observations, _ = env.reset(seed=0)
     assert observations["follower_0"][-1] == pytest.approx(0.3)
@@ -70,5 +70,13 @@ def test_a_learned_policy_trained_on_the_estimate_runs_its_own_estimator():
     policy.reset(episodes.view)
     assert policy.act(episodes.view).shape == (2, 2, 2)
     assert model.seen[:, -1] == pytest.approx(0.5)  # the estimator's prior, as the env's
-    old = LearnedPolicy(_Zero(20), {"action_type": "torque", "mu_estimate": True})
-    assert old.fields[-1] == "true_mu"
+
+
+def test_a_model_saved_with_the_old_name_still_loads():
+    fields = [f.name for f in FormationEpisodes(get_scenario("paper_b_mu03"), 1,
+                                                EnvConfig(true_mu=True)).fields]  # fmt: skip
+    old_fields = ["mu_estimate" if f == "true_mu" else f for f in fields]
+    metadata = {"action_type": "torque", "mu_estimate": True, "observation_fields": old_fields}
+    with pytest.warns(FutureWarning, match="now named true_mu"):
+        old = LearnedPolicy(_Zero(len(fields)), metadata)
+    assert list(old.fields) == fields and old.metadata["true_mu"]

@@ -29,7 +29,7 @@ FOLLOWERS = (
 
 
 def test_fields_validate_and_round_trip(tmp_path):
-    scenario = get_scenario("paper_b_mu07").replace(sensor_noise="low", action_delay=2)
+    scenario = get_scenario("paper_b_mu07").replace(sensor_noise="low", actuation_delay=2)
     assert scenario.sensor_noise == NOISE_LEVELS["low"] and scenario.sensor_noise.active
     path = tmp_path / "s.yaml"
     scenario.save(path)
@@ -38,8 +38,8 @@ def test_fields_validate_and_round_trip(tmp_path):
         scenario.replace(sensor_noise="loud")
     with pytest.raises(ScenarioError, match=r"SensorNoise.gyro = -0.1 .*\[0, 1000\)"):
         SensorNoise(gyro=-0.1)
-    with pytest.raises(ScenarioError, match=r"action_delay = 1001 .*\[0, 1000\]"):
-        scenario.replace(action_delay=1001)
+    with pytest.raises(ScenarioError, match=r"actuation_delay = 1001 .*\[0, 1000\]"):
+        scenario.replace(actuation_delay=1001)
     assert not get_scenario("paper_b_mu07").sensor_noise.active
 
 
@@ -103,13 +103,13 @@ class _Counter(Policy):
 
 
 def test_the_delay_holds_back_every_followers_commands():
-    scenario = get_scenario("paper_a_case1").replace(action_delay=3, episode_length=0.2)
+    scenario = get_scenario("paper_a_case1").replace(actuation_delay=3, episode_length=0.2)
     run = rollout(scenario, baselines.make("kanayama", scenario=scenario), _Counter(), seed=0)
     applied = run.actions[1:, 0, 1:, 0]  # (T, F) the followers' commands as applied
     expected = 0.01 * np.maximum(np.arange(1, applied.shape[0] + 1) - 3, 1)
     np.testing.assert_allclose(applied, np.repeat(expected[:, None], applied.shape[1], 1))
     # learners through the env: the scenario's delay adds to the env option's
-    episodes = FormationEpisodes(scenario.replace(action_delay=1), 1, EnvConfig(action_delay=1))
+    episodes = FormationEpisodes(scenario.replace(actuation_delay=1), 1, EnvConfig(action_delay=1))
     episodes.reset(seed=0)
     seen = []
     for k in range(1, 6):
@@ -159,3 +159,51 @@ def test_a_stateful_residual_baseline_acts_once_per_view_after_a_partial_reset()
     integral = run.residual._sliding[1].copy()
     run.reset(mask=np.array([True, False]))
     np.testing.assert_array_equal(run.residual._sliding[1], integral)  # not advanced again
+    # the reset formation is advanced once, as a law started on this view is
+    started = baselines.make("lpsi_slip_robust")
+    started.reset(run.view)
+    started.act(run.view)
+    np.testing.assert_array_equal(run.residual._sliding[0], started._sliding[0])
+    assert run.residual._sliding[0, :, 4].all()  # its surface started
+
+
+def _driven(mask_at, **options):
+    """Formation 0's follower observations over 20 steps of a law reading the noisy view,
+    formation 1 reset at step ``mask_at`` (None: never)."""
+    scenario = get_scenario("held_out").replace(sensor_noise="low")
+    run = FormationEpisodes(scenario, 2, EnvConfig(**options))
+    run.reset(seed=3)
+    law, seen = baselines.make("lpsi_io"), []
+    law.reset(run.view)
+    for k in range(20):
+        if k == mask_at:
+            run.reset(mask=np.array([False, True]))
+            law.reset(run.view, np.array([False, True]))
+        result = run.step(np.clip(law.act(run.view) / run.action_scale, -1, 1))
+        seen.append(result.observations[0])
+    return np.array(seen)
+
+
+@pytest.mark.parametrize("options", [{}, {"estimated_mu": True}], ids=["view", "estimated_mu"])
+def test_a_partial_reset_does_not_shift_the_other_formations_noise(options):
+    np.testing.assert_array_equal(_driven(10, **options), _driven(None, **options))
+
+
+def test_compiled_hooks_are_refused_with_sensor_noise():
+    from formation_env import hook_examples
+
+    noisy = get_scenario("held_out").replace(sensor_noise="low")
+    with pytest.raises(ValueError, match="compiled hooks .* sensor noise"):
+        FormationEpisodes(noisy, 1, EnvConfig(**hook_examples.COMPILED))
+
+
+@pytest.mark.parametrize(
+    "changes, options",
+    [({}, {}), ({"sensor_noise": "low"}, {}), ({"actuation_delay": 1}, {}),
+     ({}, {"estimated_mu": True})],
+    ids=["exact", "noise", "delay", "estimated_mu"],
+)  # fmt: skip
+def test_the_fused_route_runs_only_without_noise_delay_or_estimator(changes, options):
+    run = FormationEpisodes(get_scenario("held_out").replace(**changes), 2, EnvConfig(**options))
+    run.reset(seed=0)
+    assert (run._laws is not None) == (not changes and not options)

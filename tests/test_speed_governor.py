@@ -55,8 +55,7 @@ def test_the_evaluator_measures_the_leaders_progress_along_its_path():
     scenario = get_scenario("paper_b_mu07").replace(episode_length=3.0)  # before the corner
     metrics = run_episodes(baselines.make("lpsi_io"), scenario, 2, 0)
     np.testing.assert_allclose(metrics["nominal_progress"], 7.5)
-    offset = scenario.robot.look_ahead  # the look-ahead point leads the reference point
-    np.testing.assert_allclose(metrics["leader_progress"], 7.5 + offset, atol=0.1)
+    np.testing.assert_allclose(metrics["leader_progress"], 7.5, atol=0.1)
 
 
 @pytest.mark.slow

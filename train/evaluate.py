@@ -88,7 +88,7 @@ def run_episodes(
 ) -> dict[str, np.ndarray]:
     """Per-episode metrics (see the module docstring) plus ``mu`` (N,), ``procrustes``
     (T, N) float32, the capped d_P time series, and ``leader_progress`` (N,): how far along its
-    path (m of arc length) the leader's look-ahead point is at the end, beside
+    path (m of arc length) the leader's look-ahead point moved from its start, beside
     ``nominal_progress`` (N,), its desired speed × the episode length (a speed governor's
     cost).
 
@@ -101,6 +101,7 @@ def run_episodes(
     run = FormationEpisodes(scenario, episodes, EnvConfig(action_type=policy.action_type))
     run.reset(simulator_seed=seed)
     policy.reset(run.view)
+    start = _leader_arc(scenario, run.sim)
     scale = run.action_scale
     limit = scenario.formation_broken_distance
     cap = reward_module.BROKEN_DISTANCE_WHEN_OFF if limit is None else limit
@@ -130,8 +131,6 @@ def run_episodes(
         if progress is not None:
             progress(1)
     counted = np.maximum(lived, 1)
-    truth = formation_view(run.sim)  # the view may carry the scenario's sensor noise
-    progress = scenario.make_path_pool().query(truth.look_ahead[:, 0], None, run.sim.path_index)
     return {
         "procrustes_mean": series.mean(axis=0).astype(float),
         "procrustes_final": series[-1].astype(float),
@@ -142,9 +141,17 @@ def run_episodes(
         "broken": (~alive).astype(float),
         "mu": run.sim.base_mu.copy(),
         "procrustes": series,
-        "leader_progress": np.asarray(progress.arc_length, dtype=float),
+        "leader_progress": _leader_arc(scenario, run.sim) - start,
         "nominal_progress": run.sim.leader_speed * steps * scenario.sim.control_dt,
     }
+
+
+def _leader_arc(scenario: Scenario, sim: Any) -> np.ndarray:
+    """(B,) arc length of the closest point of each leader's path to its true look-ahead point
+    (the view may carry the scenario's sensor noise)."""
+    truth = formation_view(sim)
+    query = scenario.make_path_pool().query(truth.look_ahead[:, 0], None, sim.path_index)
+    return np.asarray(query.arc_length, dtype=float)
 
 
 def summarize(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
