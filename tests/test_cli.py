@@ -106,3 +106,19 @@ def test_a_librarys_own_error_is_not_hidden_as_a_user_error(monkeypatch):
     monkeypatch.setattr(train.cli, "_plot", broken)
     with pytest.raises(np.linalg.LinAlgError):
         main(["plot", "somewhere"])
+
+
+def test_evaluate_under_sensor_noise_and_delay(tmp_path, capsys):
+    runs = {}
+    for level in ("none", "high"):
+        out = tmp_path / level
+        argv = ["evaluate", "--policies", "lpsi_slip,lpsi_kinematic", "--episodes", "4",
+                "--scenarios", "held_out", "--sensor-noise", level, "--out", str(out)]  # fmt: skip
+        if level == "high":
+            argv += ["--actuation-delay", "2"]
+        assert main(argv) == 0
+        runs[level] = json.loads((out / "results.json").read_text())
+    capsys.readouterr()
+    quiet, noisy = (runs[k]["summary"]["lpsi_slip"]["all"]["procrustes_mean"]["mean"]
+                    for k in ("none", "high"))  # fmt: skip
+    assert noisy != quiet  # every policy met the noise and the delay

@@ -83,7 +83,27 @@ def add_parsers(sub) -> None:
         help="comma-separated follower baselines (`formation baselines`) and/or saved model "
         "paths (.zip; plain SB3 zips too)",
     )
-    e.add_argument("--scenarios", default="held_out", help="comma-separated scenario names")
+    e.add_argument(
+        "--scenarios",
+        default="held_out",
+        help="comma-separated scenario names or .yaml/.json files",
+    )
+    e.add_argument(
+        "--sensor-noise",
+        default=None,
+        dest="sensor_noise",
+        choices=["none", "low", "high"],
+        help="the robots' sensor noise every policy meets (a Scenario.sensor_noise "
+        "level; default: each scenario's own)",
+    )
+    e.add_argument(
+        "--actuation-delay",
+        type=int,
+        default=None,
+        dest="actuation_delay",
+        help="control steps between every follower's command and its plant "
+        "(default: each scenario's own)",
+    )
     e.add_argument("--episodes", type=int, default=64, help="episodes per policy and scenario")
     e.add_argument(
         "--seed",
@@ -233,6 +253,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    from formation_env.presets import get as get_scenario
     from train import paired, report
     from train.evaluate import evaluate
 
@@ -241,7 +262,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     if reference not in policies:
         raise ValueError(f"--reference {reference!r} is not one of --policies {policies}")
     out = Path(args.out)
-    for scenario in [s.strip() for s in args.scenarios.split(",") if s.strip()]:
+    changes = {name: getattr(args, name) for name in ("sensor_noise", "actuation_delay")
+               if getattr(args, name, None) is not None}  # fmt: skip
+    for name in [s.strip() for s in args.scenarios.split(",") if s.strip()]:
+        scenario = get_scenario(name).replace(**changes) if changes else name
         results = evaluate(policies, scenario, episodes=args.episodes, seed=args.seed)
         folder = out / results["scenario"] if "," in args.scenarios else out
         folder.mkdir(parents=True, exist_ok=True)
