@@ -20,13 +20,17 @@ import types
 
 import numpy as np
 from numba import njit, prange
+from numba import types as nb_types
+from numba.extending import intrinsic
 
+from formation_env.dynamics.fast_math import fast_atan, fast_sin, fast_sincos
 from formation_env.dynamics.kinematic import exact_step_compiled
 from formation_env.dynamics.rigid import rigid_rhs_compiled
 from formation_env.dynamics.slip import slip_rhs_compiled
 from formation_env.params import (
     COM_OFFSET,
     CURVATURE,
+    GRAVITY,
     HALF_AXLE,
     INERTIA,
     MASS,
@@ -54,6 +58,10 @@ LANES = 64
 """Robots per chunk (a compile-time constant: it makes the buffer offsets constant)."""
 SIMD_ROUND = 4
 """Lane loops run over the active lanes rounded up to this, so a small batch still vectorises."""
+WIDE_LANES = 32
+"""From this many active lanes on, the slip plant's RHS runs in phases with 512-bit vectors
+(_make_slip_integrator), its lanes rounded up to WIDE_ROUND."""
+WIDE_ROUND = 8
 PARALLEL_MIN_BATCH = 32
 """Below this batch size the thread start-up costs more than it saves: run serially."""
 
@@ -70,7 +78,21 @@ _MODE = 30  # TORQUE or UNICYCLE, as a float
 _MU = 31
 _SUM1, _SUM2 = 32, 33  # torque sums over the control step
 _P = 34  # NUM_PARAMS parameter rows
-_ROWS = _P + NUM_PARAMS
+# Scratch rows of the slip RHS, evaluated phase by phase over all lanes (_slip_phases)
+_SIN, _COS = _P + NUM_PARAMS, _P + NUM_PARAMS + 1  # sin φ, cos φ
+_Q = _P + NUM_PARAMS + 2  # 3 rows: the magic formula's argument, then its stages, per force
+_ROWS = _Q + 3
+
+
+@intrinsic
+def _prefer_512_bit(typingctx):
+    """Marks the calling function "prefer-vector-width"="512" for LLVM."""
+
+    def codegen(context, builder, signature, args):
+        set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+        return context.get_dummy_value()
+
+    return nb_types.none(), codegen
 
 
 @njit(cache=True, inline="always")
@@ -111,12 +133,12 @@ def _torques(work, lanes, dt):
         work[_at(_SUM2, i)] += tau2
 
 
-def _make_integrator(rhs_at):
+def _make_integrator(rhs_at, make_wide_stage=None):
     """The substep loop for one plant, over ``rhs_at(work, src, i)`` → the 8 derivatives at lane
     ``i`` of the state stored from row ``src``. Every stage is its own lane loop with constant
     rows (no branch inside), which is what lets LLVM vectorise it."""
 
-    def make_stage(src, final):
+    def make_lane_stage(src, final):
         @njit(cache=True, error_model="numpy")
         def stage(work, lanes, keep, weight, step):
             # not final: K = keep·K + weight·d, T = X + step·d;  final: X = X + step·(K + d)
@@ -130,6 +152,21 @@ def _make_integrator(rhs_at):
                     else:
                         work[_at(_K + j, i)] = keep * k + weight * d[j]
                         work[_at(_T + j, i)] = x + step * d[j]
+
+        return stage
+
+    def make_stage(src, final):
+        lane_stage = make_lane_stage(src, final)
+        if make_wide_stage is None:
+            return lane_stage
+        wide_stage = make_wide_stage(src, final)
+
+        @njit(cache=True, error_model="numpy")
+        def stage(work, lanes, keep, weight, step):
+            if lanes >= WIDE_LANES:
+                wide_stage(work, lanes, keep, weight, step)
+            else:
+                lane_stage(work, lanes, keep, weight, step)
 
         return stage
 
@@ -177,7 +214,119 @@ def _rigid_at(work, src, i):
     return x_dot, y_dot, phi_dot, 0.0, 0.0, 0.0, w1_dot, w2_dot
 
 
-_integrate_slip = _make_integrator(_slip_at)
+@njit(cache=True, inline="always")
+def _slip_inputs(work, src, i):
+    """sin φ, cos φ and the three arguments B·S of the magic formula (the slip angle's still
+    as the ratio whose atan it is) of lane ``i`` into the scratch rows."""
+    sin_phi, cos_phi = fast_sincos(work[_at(src + 2, i)])
+    vx, vy, phi_dot = work[_at(src + 3, i)], work[_at(src + 4, i)], work[_at(src + 5, i)]
+    radius, half_axle = work[_at(_P + WHEEL_RADIUS, i)], work[_at(_P + HALF_AXLE, i)]
+    v_eps, stiffness = work[_at(_P + VELOCITY_EPSILON, i)], work[_at(_P + STIFFNESS, i)]
+    v0 = vx * cos_phi + vy * sin_phi
+    v1 = v0 + half_axle * phi_dot
+    v2 = v0 - half_axle * phi_dot
+    lateral = -vx * sin_phi + vy * cos_phi - work[_at(_P + COM_OFFSET, i)] * phi_dot
+    slip1 = (radius * work[_at(src + 6, i)] - v1) / np.maximum(np.abs(v1), v_eps)
+    slip2 = (radius * work[_at(src + 7, i)] - v2) / np.maximum(np.abs(v2), v_eps)
+    work[_at(_SIN, i)], work[_at(_COS, i)] = sin_phi, cos_phi
+    work[_at(_Q, i)] = stiffness * slip1
+    work[_at(_Q + 1, i)] = stiffness * slip2
+    work[_at(_Q + 2, i)] = lateral / np.maximum(np.abs(v0), v_eps)
+
+
+@njit(cache=True, inline="always")
+def _slip_angle(work, i):
+    work[_at(_Q + 2, i)] = work[_at(_P + STIFFNESS, i)] * fast_atan(work[_at(_Q + 2, i)])
+
+
+@njit(cache=True, inline="always")
+def _magic_phi(work, f, i):
+    """Φ = BS + E (atan BS − BS) of force ``f``."""
+    bs = work[_at(_Q + f, i)]
+    work[_at(_Q + f, i)] = bs + work[_at(_P + CURVATURE, i)] * (fast_atan(bs) - bs)
+
+
+@njit(cache=True, inline="always")
+def _magic_atan(work, f, i):
+    work[_at(_Q + f, i)] = fast_atan(work[_at(_Q + f, i)])
+
+
+@njit(cache=True, inline="always")
+def _magic_sin(work, f, i):
+    work[_at(_Q + f, i)] = fast_sin(work[_at(_P + SHAPE, i)] * work[_at(_Q + f, i)])
+
+
+@njit(cache=True, inline="always")
+def _slip_update(work, src, i, final, keep, weight, step):
+    """The derivatives of lane ``i`` from the scratch rows, and the RK update with them."""
+    mass, offset = work[_at(_P + MASS, i)], work[_at(_P + COM_OFFSET, i)]
+    radius, half_axle = work[_at(_P + WHEEL_RADIUS, i)], work[_at(_P + HALF_AXLE, i)]
+    wheel_inertia = work[_at(_P + WHEEL_INERTIA, i)]
+    sin_phi, cos_phi = work[_at(_SIN, i)], work[_at(_COS, i)]
+    wheel_peak = work[_at(_MU, i)] * mass * GRAVITY * 0.5
+    force1 = wheel_peak * work[_at(_Q, i)]
+    force2 = wheel_peak * work[_at(_Q + 1, i)]
+    force3 = -(2.0 * wheel_peak * work[_at(_Q + 2, i)])
+    longitudinal = force1 + force2
+    d = (
+        work[_at(src + 3, i)],
+        work[_at(src + 4, i)],
+        work[_at(src + 5, i)],
+        (longitudinal * cos_phi - force3 * sin_phi) / mass,
+        (longitudinal * sin_phi + force3 * cos_phi) / mass,
+        ((force1 - force2) * half_axle - force3 * offset) / work[_at(_P + INERTIA, i)],
+        (work[_at(_TAU1, i)] - radius * force1) / wheel_inertia,
+        (work[_at(_TAU2, i)] - radius * force2) / wheel_inertia,
+    )
+    for j in range(8):
+        x, k = work[_at(_X + j, i)], work[_at(_K + j, i)]
+        if final:
+            work[_at(_X + j, i)] = x + step * (k + d[j])
+        else:
+            work[_at(_K + j, i)] = keep * k + weight * d[j]
+            work[_at(_T + j, i)] = x + step * d[j]
+
+
+def _make_slip_integrator():
+    """The slip plant's substep loop. Its RHS is evaluated in phases, each one lane loop over
+    every lane of the chunk with its intermediate results in scratch rows: sincos φ and the
+    slip ratios; the slip angle's atan; then per force Φ = BS + E (atan BS − BS), atan Φ and
+    sin(C atan Φ); the derivatives with the RK update. One loop holding the whole RHS (~800
+    instructions for 4 lanes) is one long chain of dependent divisions and polynomials per
+    iteration, longer than the out-of-order window, so the core waited on latencies; short
+    loops overlap their iterations. Every lane computes the same operations in the same
+    order as slip_rhs_compiled (no FMA contraction): the results are the same bits.
+
+    Below WIDE_LANES active lanes the one-loop stage of _make_integrator runs instead (with
+    256-bit vectors over lanes rounded to SIMD_ROUND): the phased loops ran slower there."""
+
+    def make_stage(src, final):
+        @njit(cache=True, error_model="numpy")
+        def stage(work, lanes, keep, weight, step):
+            _prefer_512_bit()
+            n = min(lanes, LANES)
+            for i in range(n):
+                _slip_inputs(work, src, i)
+            for i in range(n):
+                _slip_angle(work, i)
+            for f in range(3):
+                for i in range(n):
+                    _magic_phi(work, f, i)
+            for f in range(3):
+                for i in range(n):
+                    _magic_atan(work, f, i)
+            for f in range(3):
+                for i in range(n):
+                    _magic_sin(work, f, i)
+            for i in range(n):
+                _slip_update(work, src, i, final, keep, weight, step)
+
+        return stage
+
+    return _make_integrator(_slip_at, make_stage)
+
+
+_integrate_slip = _make_slip_integrator()
 _integrate_rigid = _make_integrator(_rigid_at)
 
 
@@ -194,6 +343,8 @@ def _advance_chunk(plant, first, count, state, actions, modes, integrals, torque
     robots = state.shape[1]
     size = 8 if plant == SLIP else 5
     lanes = min(LANES, (count + SIMD_ROUND - 1) // SIMD_ROUND * SIMD_ROUND)
+    if lanes >= WIDE_LANES:
+        lanes = min(LANES, (count + WIDE_ROUND - 1) // WIDE_ROUND * WIDE_ROUND)
     work = np.zeros(_ROWS * LANES)
     for i in range(lanes):
         g = first + min(i, count - 1)  # padding lanes repeat the last robot (always finite)
