@@ -101,7 +101,9 @@ def fast_sincos(x):
     k = np.floor(x * _TWO_OVER_PI + 0.5)
     r = ((x - k * _PIO2_A) - k * _PIO2_B) - k * _PIO2_C
     s, c = _sin_poly(r), _cos_poly(r)
-    quadrant = int(k) & 3
+    # np.int64(), not int(): numba's int() is a call that LLVM's loop vectoriser can meet
+    # before it is inlined (it then left a lane loop scalar); np.int64() is a plain conversion
+    quadrant = np.int64(k) & 3
     odd = (quadrant & 1) == 1
     sign = -1.0 if quadrant >= 2 else 1.0
     return sign * (c if odd else s), sign * (-s if odd else c)
