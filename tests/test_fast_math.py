@@ -35,3 +35,17 @@ def test_fast_sincos_matches_numpy(rng):
     small = np.abs(x) < 0.5
     rel = np.abs(got[small, 0] - np.sin(x[small])) / np.maximum(np.abs(np.sin(x[small])), 1e-300)
     assert rel.max() < 4e-16
+
+
+def test_divide_is_the_correctly_rounded_quotient(rng):
+    """Markstein's corrected product gives the division's own bits (the kernel relies on it
+    for its 1/m, 1/I, 1/Iw rows); significands near 1 and 2 are the hard cases."""
+    n = 400_000
+    a = rng.uniform(-1, 1, n) * 10.0 ** rng.uniform(-8, 8, n)
+    b = rng.uniform(0.5, 2, n) * 10.0 ** rng.uniform(-6, 6, n)
+    near_one = np.ldexp(1 + rng.integers(0, 2**20, n) * 2.0**-52, rng.integers(-20, 20, n))
+    near_two = np.ldexp(2 - rng.integers(1, 2**20, n) * 2.0**-52, rng.integers(-20, 20, n))
+    numerators = np.concatenate([a, a, a, near_two, [0.0, -0.0, 1.0, 3.0]])
+    denominators = np.concatenate([b, near_one, near_two, near_one, [3.0, 7.0, 3.0, 3.0]])
+    got = fast_math.divide_all(numerators, denominators)
+    assert np.array_equal(got.view(np.uint64), (numerators / denominators).view(np.uint64))

@@ -12,7 +12,10 @@ compare them with numpy over wide ranges (max error a few 1e-16 relative).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 _ATAN_POLY = (
     -0.01917688711906226,
@@ -119,6 +122,40 @@ def fast_cos(x):
     return fast_sincos(x)[1]
 
 
+@intrinsic
+def fma(typingctx, a, b, c):
+    """a·b + c rounded once (LLVM's llvm.fma: the FMA instruction, vectorised in lane loops)."""
+    if not all(isinstance(t, types.Float) for t in (a, b, c)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        args = [
+            context.cast(builder, v, t, types.float64)
+            for v, t in zip(args, signature.args, strict=True)
+        ]
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(f64, [f64, f64, f64]), "llvm.fma.f64"
+        )
+        return builder.call(fn, args)
+
+    return types.float64(a, b, c), codegen
+
+
+@njit(cache=True, inline="always")
+def divide(numerator, denominator, reciprocal):
+    """numerator / denominator, correctly rounded (the same bits as the division), from
+    ``reciprocal`` = 1.0 / denominator (Markstein's correction: q = x·y, then q + (x − b·q)·y,
+    the remainder x − b·q exact with one FMA), for a positive denominator. Two FMAs and a
+    product instead of a division, which costs 2 cycles a lane even in 512-bit vectors:
+    worth it where the denominator is a constant of many divisions (the kernel's masses and
+    inertias). Finite values only: an infinite numerator gives NaN, not ±inf (the kernel
+    flags either as diverged)."""
+    q = numerator * reciprocal
+    # −(x − b·q), so that x = −0 gives −0 (a positive denominator: the sign of zero kept)
+    return fma(-fma(q, denominator, -numerator), reciprocal, q)
+
+
 @njit(cache=True)
 def _evaluate(values, which):
     out = np.empty((values.size, 2))
@@ -128,6 +165,15 @@ def _evaluate(values, which):
             out[i, 1] = 0.0
         else:
             out[i, 0], out[i, 1] = fast_sincos(values[i])
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def divide_all(numerators, denominators):
+    """:func:`divide` over two 1-D arrays, each reciprocal from a division (tests)."""
+    out = np.empty(numerators.size)
+    for i in range(numerators.size):
+        out[i] = divide(numerators[i], denominators[i], 1.0 / denominators[i])
     return out
 
 

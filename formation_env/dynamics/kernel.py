@@ -23,7 +23,7 @@ from numba import njit, prange
 from numba import types as nb_types
 from numba.extending import intrinsic
 
-from formation_env.dynamics.fast_math import fast_atan, fast_sin, fast_sincos
+from formation_env.dynamics.fast_math import divide, fast_atan, fast_sin, fast_sincos
 from formation_env.dynamics.kinematic import exact_step_compiled
 from formation_env.dynamics.rigid import rigid_rhs_compiled
 from formation_env.dynamics.slip import slip_rhs_compiled
@@ -81,7 +81,8 @@ _P = 34  # NUM_PARAMS parameter rows
 # Scratch rows of the slip RHS, evaluated phase by phase over all lanes (_slip_phases)
 _SIN, _COS = _P + NUM_PARAMS, _P + NUM_PARAMS + 1  # sin φ, cos φ
 _Q = _P + NUM_PARAMS + 2  # 3 rows: the magic formula's argument, then its stages, per force
-_ROWS = _Q + 3
+_R_MASS, _R_INERTIA, _R_WHEEL = _Q + 3, _Q + 4, _Q + 5  # 1/m, 1/I, 1/Iw (for fast_math.divide)
+_ROWS = _Q + 6
 
 
 @intrinsic
@@ -261,7 +262,12 @@ def _slip_update(work, src, i, final, keep, weight, step):
     """The derivatives of lane ``i`` from the scratch rows, and the RK update with them."""
     mass, offset = work[_at(_P + MASS, i)], work[_at(_P + COM_OFFSET, i)]
     radius, half_axle = work[_at(_P + WHEEL_RADIUS, i)], work[_at(_P + HALF_AXLE, i)]
-    wheel_inertia = work[_at(_P + WHEEL_INERTIA, i)]
+    wheel_inertia, inertia = work[_at(_P + WHEEL_INERTIA, i)], work[_at(_P + INERTIA, i)]
+    r_mass, r_inertia, r_wheel = (
+        work[_at(_R_MASS, i)],
+        work[_at(_R_INERTIA, i)],
+        work[_at(_R_WHEEL, i)],
+    )
     sin_phi, cos_phi = work[_at(_SIN, i)], work[_at(_COS, i)]
     wheel_peak = work[_at(_MU, i)] * mass * GRAVITY * 0.5
     force1 = wheel_peak * work[_at(_Q, i)]
@@ -272,11 +278,11 @@ def _slip_update(work, src, i, final, keep, weight, step):
         work[_at(src + 3, i)],
         work[_at(src + 4, i)],
         work[_at(src + 5, i)],
-        (longitudinal * cos_phi - force3 * sin_phi) / mass,
-        (longitudinal * sin_phi + force3 * cos_phi) / mass,
-        ((force1 - force2) * half_axle - force3 * offset) / work[_at(_P + INERTIA, i)],
-        (work[_at(_TAU1, i)] - radius * force1) / wheel_inertia,
-        (work[_at(_TAU2, i)] - radius * force2) / wheel_inertia,
+        divide(longitudinal * cos_phi - force3 * sin_phi, mass, r_mass),
+        divide(longitudinal * sin_phi + force3 * cos_phi, mass, r_mass),
+        divide((force1 - force2) * half_axle - force3 * offset, inertia, r_inertia),
+        divide(work[_at(_TAU1, i)] - radius * force1, wheel_inertia, r_wheel),
+        divide(work[_at(_TAU2, i)] - radius * force2, wheel_inertia, r_wheel),
     )
     for j in range(8):
         x, k = work[_at(_X + j, i)], work[_at(_K + j, i)]
@@ -357,6 +363,9 @@ def _advance_chunk(plant, first, count, state, actions, modes, integrals, torque
         work[_at(_MU, i)] = mu[b, r]
         for k in range(NUM_PARAMS):
             work[_at(_P + k, i)] = params[b, r, k]
+        work[_at(_R_MASS, i)] = 1.0 / params[b, r, MASS]
+        work[_at(_R_INERTIA, i)] = 1.0 / params[b, r, INERTIA]
+        work[_at(_R_WHEEL, i)] = 1.0 / params[b, r, WHEEL_INERTIA]
     if plant == SLIP:
         _integrate_slip(work, lanes, dt, substeps, rk4)
     else:
