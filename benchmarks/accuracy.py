@@ -4,7 +4,8 @@ Usage: python benchmarks/accuracy.py
 
 20 s on the slip plant at μ = 0.3 with torques held over 20 ms control steps: 5 s of equal
 torques from 2.5 m/s, 1 s of strongly unequal torques (a spin with heavy slip), equal again.
-Prints the final position error of RK4 (and explicit Euler) at several physics steps.
+Prints the final position error of RK4 (and explicit Euler) at several physics steps, and of
+RK4 with the approximate RHS (SimParams.fast_rhs) at 1 ms.
 """
 
 from __future__ import annotations
@@ -24,10 +25,11 @@ def _torque(t: float):
     return next((u for end, u in PROFILE if t < end - 1e-9), PROFILE[-1][1])
 
 
-def simulate(physics_dt: float, integrator: str) -> np.ndarray:
-    scenario = get_scenario("paper_b_mu03").replace(
-        sim=SimParams(physics_dt=physics_dt, control_dt=0.02, integrator=integrator)
+def simulate(physics_dt: float, integrator: str, fast_rhs: bool = False) -> np.ndarray:
+    sim_params = SimParams(
+        physics_dt=physics_dt, control_dt=0.02, integrator=integrator, fast_rhs=fast_rhs
     )
+    scenario = get_scenario("paper_b_mu03").replace(sim=sim_params)
     sim = BatchSim(scenario)
     actions = np.zeros((1, 3, 2))
     for _ in range(1000):
@@ -63,6 +65,10 @@ def main() -> None:
             end = simulate(dt, integrator)
             err = np.hypot(*(end[:2] - ref[:2]))
             print(f"  {integrator:5s} dt = {dt * 1e3:4.1f} ms: {err * 1e3:10.4f} mm")
+    exact, fast = simulate(1e-3, "rk4"), simulate(1e-3, "rk4", fast_rhs=True)
+    err = np.hypot(*(fast[:2] - ref[:2]))
+    print(f"  rk4 with fast_rhs, dt = 1.0 ms: {err * 1e3:10.4f} mm", end="")
+    print(f" ({np.hypot(*(fast[:2] - exact[:2])) * 1e3:.2e} mm from the exact RHS)")
 
 
 if __name__ == "__main__":

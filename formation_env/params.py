@@ -130,6 +130,10 @@ class SimParams:
     integrator: str = "rk4"
     """Substep scheme for the dynamic plants: "rk4" (default) or "euler" (for studies only).
     The kinematic unicycle is integrated exactly whatever this says."""
+    fast_rhs: bool = False
+    """Opt-in: the slip plant's RHS with approximate atan/sin (fast_math.approx_*: relative
+    error ~1e-12, FMA Horner steps of lower degree; docs/physics.md states the tolerance) for
+    throughput, e.g. training. False (default): the exact RHS, a few ulps from numpy's."""
     divergence_position: float = 1e5
     """A formation whose |position| exceeds this (m) is flagged diverged and frozen (at most
     1e9 m, so that every distance the reward squares stays finite)."""

@@ -178,7 +178,7 @@ class BatchSim:
         self._kernel_arguments = (  # after (plant, state, actions)
             self._modes, self._integrals, self.applied_torque, self.params, self.mu,
             sim.control_dt if kinematic else sim.physics_dt, 1 if kinematic else sim.substeps,
-            sim.integrator == "rk4", sim.divergence_position, sim.divergence_speed,
+            sim.integrator == "rk4", sim.fast_rhs, sim.divergence_position, sim.divergence_speed,
             self.diverged,
         )  # fmt: skip
         self._record, self._dt = FixedTypes(_record), sim.control_dt

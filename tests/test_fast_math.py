@@ -49,3 +49,14 @@ def test_divide_is_the_correctly_rounded_quotient(rng):
     denominators = np.concatenate([b, near_one, near_two, near_one, [3.0, 7.0, 3.0, 3.0]])
     got = fast_math.divide_all(numerators, denominators)
     assert np.array_equal(got.view(np.uint64), (numerators / denominators).view(np.uint64))
+
+
+def test_the_approximate_functions_of_fast_rhs_are_within_their_stated_tolerance(rng):
+    x = _samples(rng)
+    got = fast_math.evaluate(x, "approx_atan")[:, 0]
+    expected = np.arctan(x)
+    assert np.max(np.abs(got - expected) / np.maximum(np.abs(expected), 1e-300)) < 2e-12
+    x = x[np.abs(x) < 1e5]
+    got = fast_math.evaluate(x, "approx_sincos")
+    assert np.max(np.abs(got[:, 0] - np.sin(x))) < 1e-12
+    assert np.max(np.abs(got[:, 1] - np.cos(x))) < 1e-12

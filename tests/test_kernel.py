@@ -86,3 +86,33 @@ def test_the_parallel_kernel_runs_in_parallel_after_the_serial_one():
         [sys.executable, "-c", PARALLEL_AFTER_SERIAL], capture_output=True, text=True, check=True
     )
     assert run.stdout.strip() == "True"
+
+
+def _run(batch, fast, steps=40):
+    scenario = get_scenario("paper_b_mu03").replace(
+        sim=SimParams(physics_dt=1e-3, control_dt=0.02, fast_rhs=fast)
+    )
+    sim = BatchSim(scenario, batch_size=batch, seed=0)
+    rng = np.random.default_rng(5)
+    for _ in range(steps):
+        action = rng.uniform(-4, 4, size=(1, 3, 2))
+        sim.step(np.repeat(action, batch, axis=0))
+    return sim.state.copy()
+
+
+def test_the_phased_512_bit_slip_stage_gives_the_bits_of_the_one_loop_stage():
+    """Below WIDE_LANES active lanes the one-loop stage runs, from there the phased one: the
+    same formation gives the same bits in either (batch 1: 8 lanes, batch 20: 60 lanes)."""
+    alone, among = _run(1, False), _run(20, False)
+    assert np.array_equal(alone[0].view(np.uint64), among[0].view(np.uint64))
+    assert np.array_equal(among[19].view(np.uint64), among[0].view(np.uint64))
+
+
+def test_fast_rhs_is_an_opt_in_within_its_tolerance():
+    """SimParams.fast_rhs (approximate atan/sin, ~1e-12 relative) moves 40 control steps of
+    hard torques by far less than RK4's own error (~1e-6 relative), and not at all unless
+    asked for."""
+    exact, fast = _run(20, False), _run(20, True)
+    assert not np.array_equal(exact, fast)
+    np.testing.assert_allclose(fast, exact, rtol=1e-9, atol=1e-9)
+    assert np.array_equal(fast[0], _run(1, True)[0])  # any batch size: the same code path

@@ -163,9 +163,81 @@ def _evaluate(values, which):
         if which == 0:
             out[i, 0] = fast_atan(values[i])
             out[i, 1] = 0.0
-        else:
+        elif which == 1:
             out[i, 0], out[i, 1] = fast_sincos(values[i])
+        elif which == 2:
+            out[i, 0] = approx_atan(values[i])
+            out[i, 1] = 0.0
+        else:
+            out[i, 0], out[i, 1] = approx_sincos(values[i])
     return out
+
+
+# --- approximate variants (SimParams.fast_rhs): lower degrees, Horner steps as FMAs --------
+# A least-squares fit of (atan t − t)/t³ in z = t² on [0, tan(π/8)] of degree 6 (atan within
+# 1.2e-12 relative, numpy's double-precision fit), and sin/cos Taylor series to x¹³ and x¹²
+# (truncation 2e-14 and 4e-13 at π/4). RK4 at 1 ms is ~1e-6 from the exact trajectory after
+# 20 s (benchmarks/accuracy.py): far coarser than what these change.
+_ATAN_FAST = (
+    -0.038203735598815854,
+    0.07007306304912528,
+    -0.09000452053173373,
+    0.11104401497009242,
+    -0.14285445678532194,
+    0.19999994887053416,
+    -0.3333333330046358,
+)
+
+
+@njit(cache=True, inline="always")
+def approx_atan(x):
+    """atan(x), relative error ~1e-12 (the reductions of :func:`fast_atan`)."""
+    t = abs(x)
+    big = t > _TAN_3PI_8
+    mid = t > _TAN_PI_8
+    numerator = -1.0 if big else (t - 1.0 if mid else t)
+    denominator = t if big else (t + 1.0 if mid else 1.0)
+    base = _PI_2 if big else (_PI_4 if mid else 0.0)
+    t = numerator / denominator
+    z = t * t
+    p = _ATAN_FAST[0]
+    p = fma(p, z, _ATAN_FAST[1])
+    p = fma(p, z, _ATAN_FAST[2])
+    p = fma(p, z, _ATAN_FAST[3])
+    p = fma(p, z, _ATAN_FAST[4])
+    p = fma(p, z, _ATAN_FAST[5])
+    p = fma(p, z, _ATAN_FAST[6])
+    result = base + fma(t * z, p, t)
+    return -result if x < 0.0 else result
+
+
+@njit(cache=True, inline="always")
+def approx_sincos(x):
+    """(sin x, cos x), absolute error ~5e-13, for |x| < 1e6 (the reduction of fast_sincos)."""
+    k = np.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - k * _PIO2_A) - k * _PIO2_B) - k * _PIO2_C
+    z = r * r
+    p = fma(z, 1.0 / 6227020800.0, -1.0 / 39916800.0)
+    p = fma(p, z, 1.0 / 362880.0)
+    p = fma(p, z, -1.0 / 5040.0)
+    p = fma(p, z, 1.0 / 120.0)
+    p = fma(p, z, -1.0 / 6.0)
+    s = fma(r * z, p, r)
+    q = fma(z, 1.0 / 479001600.0, -1.0 / 3628800.0)
+    q = fma(q, z, 1.0 / 40320.0)
+    q = fma(q, z, -1.0 / 720.0)
+    q = fma(q, z, 1.0 / 24.0)
+    q = fma(q, z, -0.5)
+    c = fma(z, q, 1.0)
+    quadrant = np.int64(k) & 3
+    odd = (quadrant & 1) == 1
+    sign = -1.0 if quadrant >= 2 else 1.0
+    return sign * (c if odd else s), sign * (-s if odd else c)
+
+
+@njit(cache=True, inline="always")
+def approx_sin(x):
+    return approx_sincos(x)[0]
 
 
 @njit(cache=True, error_model="numpy")
@@ -177,6 +249,10 @@ def divide_all(numerators, denominators):
     return out
 
 
+_FUNCTIONS = {"atan": 0, "sincos": 1, "approx_atan": 2, "approx_sincos": 3}
+
+
 def evaluate(values: np.ndarray, function: str) -> np.ndarray:
-    """Evaluate "atan" (→ (n, 2) with atan in column 0) or "sincos" over a 1-D array (tests)."""
-    return _evaluate(np.ascontiguousarray(values, dtype=float), 0 if function == "atan" else 1)
+    """Evaluate "atan" (→ (n, 2) with atan in column 0) or "sincos" (or their "approx_"
+    variants) over a 1-D array (tests)."""
+    return _evaluate(np.ascontiguousarray(values, dtype=float), _FUNCTIONS[function])

@@ -23,7 +23,15 @@ from numba import njit, prange
 from numba import types as nb_types
 from numba.extending import intrinsic
 
-from formation_env.dynamics.fast_math import divide, fast_atan, fast_sin, fast_sincos
+from formation_env.dynamics.fast_math import (
+    approx_atan,
+    approx_sin,
+    approx_sincos,
+    divide,
+    fast_atan,
+    fast_sin,
+    fast_sincos,
+)
 from formation_env.dynamics.kinematic import exact_step_compiled
 from formation_env.dynamics.rigid import rigid_rhs_compiled
 from formation_env.dynamics.slip import slip_rhs_compiled
@@ -134,7 +142,7 @@ def _torques(work, lanes, dt):
         work[_at(_SUM2, i)] += tau2
 
 
-def _make_integrator(rhs_at, make_wide_stage=None):
+def _make_integrator(rhs_at, make_wide_stage=None, make_fast_stage=None):
     """The substep loop for one plant, over ``rhs_at(work, src, i)`` → the 8 derivatives at lane
     ``i`` of the state stored from row ``src``. Every stage is its own lane loop with constant
     rows (no branch inside), which is what lets LLVM vectorise it."""
@@ -159,12 +167,20 @@ def _make_integrator(rhs_at, make_wide_stage=None):
     def make_stage(src, final):
         lane_stage = make_lane_stage(src, final)
         if make_wide_stage is None:
-            return lane_stage
+
+            @njit(cache=True, error_model="numpy")
+            def only_stage(work, lanes, keep, weight, step, fast):
+                lane_stage(work, lanes, keep, weight, step)
+
+            return only_stage
         wide_stage = make_wide_stage(src, final)
+        fast_stage = make_fast_stage(src, final)
 
         @njit(cache=True, error_model="numpy")
-        def stage(work, lanes, keep, weight, step):
-            if lanes >= WIDE_LANES:
+        def stage(work, lanes, keep, weight, step, fast):
+            if fast:
+                fast_stage(work, lanes, keep, weight, step)
+            elif lanes >= WIDE_LANES:
                 wide_stage(work, lanes, keep, weight, step)
             else:
                 lane_stage(work, lanes, keep, weight, step)
@@ -175,16 +191,16 @@ def _make_integrator(rhs_at, make_wide_stage=None):
     final_from_stage, final_from_state = make_stage(_T, True), make_stage(_X, True)
 
     @njit(cache=True, error_model="numpy")
-    def integrate(work, lanes, dt, substeps, rk4):
+    def integrate(work, lanes, dt, substeps, rk4, fast):
         for _ in range(substeps):
             _torques(work, lanes, dt)
             if rk4:
-                from_state(work, lanes, 0.0, 1.0, 0.5 * dt)
-                from_stage(work, lanes, 1.0, 2.0, 0.5 * dt)
-                from_stage(work, lanes, 1.0, 2.0, dt)
-                final_from_stage(work, lanes, 0.0, 0.0, dt / 6.0)
+                from_state(work, lanes, 0.0, 1.0, 0.5 * dt, fast)
+                from_stage(work, lanes, 1.0, 2.0, 0.5 * dt, fast)
+                from_stage(work, lanes, 1.0, 2.0, dt, fast)
+                final_from_stage(work, lanes, 0.0, 0.0, dt / 6.0, fast)
             else:  # explicit Euler, K kept at zero: X = X + dt·f(X)
-                final_from_state(work, lanes, 0.0, 0.0, dt)
+                final_from_state(work, lanes, 0.0, 0.0, dt, fast)
 
     return integrate
 
@@ -215,46 +231,52 @@ def _rigid_at(work, src, i):
     return x_dot, y_dot, phi_dot, 0.0, 0.0, 0.0, w1_dot, w2_dot
 
 
-@njit(cache=True, inline="always")
-def _slip_inputs(work, src, i):
-    """sin φ, cos φ and the three arguments B·S of the magic formula (the slip angle's still
-    as the ratio whose atan it is) of lane ``i`` into the scratch rows."""
-    sin_phi, cos_phi = fast_sincos(work[_at(src + 2, i)])
-    vx, vy, phi_dot = work[_at(src + 3, i)], work[_at(src + 4, i)], work[_at(src + 5, i)]
-    radius, half_axle = work[_at(_P + WHEEL_RADIUS, i)], work[_at(_P + HALF_AXLE, i)]
-    v_eps, stiffness = work[_at(_P + VELOCITY_EPSILON, i)], work[_at(_P + STIFFNESS, i)]
-    v0 = vx * cos_phi + vy * sin_phi
-    v1 = v0 + half_axle * phi_dot
-    v2 = v0 - half_axle * phi_dot
-    lateral = -vx * sin_phi + vy * cos_phi - work[_at(_P + COM_OFFSET, i)] * phi_dot
-    slip1 = (radius * work[_at(src + 6, i)] - v1) / np.maximum(np.abs(v1), v_eps)
-    slip2 = (radius * work[_at(src + 7, i)] - v2) / np.maximum(np.abs(v2), v_eps)
-    work[_at(_SIN, i)], work[_at(_COS, i)] = sin_phi, cos_phi
-    work[_at(_Q, i)] = stiffness * slip1
-    work[_at(_Q + 1, i)] = stiffness * slip2
-    work[_at(_Q + 2, i)] = lateral / np.maximum(np.abs(v0), v_eps)
+def _make_slip_phases(atan, sin, sincos):
+    """The phases of the slip RHS at one lane, over the given atan, sin and sincos (fast_math's
+    exact ones, or the approximate ones of SimParams.fast_rhs)."""
+
+    @njit(cache=True, inline="always")
+    def inputs(work, src, i):
+        """sin φ, cos φ and the three arguments B·S of the magic formula (the slip angle's
+        still as the ratio whose atan it is) of lane ``i`` into the scratch rows."""
+        sin_phi, cos_phi = sincos(work[_at(src + 2, i)])
+        vx, vy, phi_dot = work[_at(src + 3, i)], work[_at(src + 4, i)], work[_at(src + 5, i)]
+        radius, half_axle = work[_at(_P + WHEEL_RADIUS, i)], work[_at(_P + HALF_AXLE, i)]
+        v_eps, stiffness = work[_at(_P + VELOCITY_EPSILON, i)], work[_at(_P + STIFFNESS, i)]
+        v0 = vx * cos_phi + vy * sin_phi
+        v1 = v0 + half_axle * phi_dot
+        v2 = v0 - half_axle * phi_dot
+        lateral = -vx * sin_phi + vy * cos_phi - work[_at(_P + COM_OFFSET, i)] * phi_dot
+        slip1 = (radius * work[_at(src + 6, i)] - v1) / np.maximum(np.abs(v1), v_eps)
+        slip2 = (radius * work[_at(src + 7, i)] - v2) / np.maximum(np.abs(v2), v_eps)
+        work[_at(_SIN, i)], work[_at(_COS, i)] = sin_phi, cos_phi
+        work[_at(_Q, i)] = stiffness * slip1
+        work[_at(_Q + 1, i)] = stiffness * slip2
+        work[_at(_Q + 2, i)] = lateral / np.maximum(np.abs(v0), v_eps)
+
+    @njit(cache=True, inline="always")
+    def slip_angle(work, i):
+        work[_at(_Q + 2, i)] = work[_at(_P + STIFFNESS, i)] * atan(work[_at(_Q + 2, i)])
+
+    @njit(cache=True, inline="always")
+    def magic_phi(work, f, i):
+        """Φ = BS + E (atan BS − BS) of force ``f``."""
+        bs = work[_at(_Q + f, i)]
+        work[_at(_Q + f, i)] = bs + work[_at(_P + CURVATURE, i)] * (atan(bs) - bs)
+
+    @njit(cache=True, inline="always")
+    def magic_atan(work, f, i):
+        work[_at(_Q + f, i)] = atan(work[_at(_Q + f, i)])
+
+    @njit(cache=True, inline="always")
+    def magic_sin(work, f, i):
+        work[_at(_Q + f, i)] = sin(work[_at(_P + SHAPE, i)] * work[_at(_Q + f, i)])
+
+    return inputs, slip_angle, magic_phi, magic_atan, magic_sin
 
 
-@njit(cache=True, inline="always")
-def _slip_angle(work, i):
-    work[_at(_Q + 2, i)] = work[_at(_P + STIFFNESS, i)] * fast_atan(work[_at(_Q + 2, i)])
-
-
-@njit(cache=True, inline="always")
-def _magic_phi(work, f, i):
-    """Φ = BS + E (atan BS − BS) of force ``f``."""
-    bs = work[_at(_Q + f, i)]
-    work[_at(_Q + f, i)] = bs + work[_at(_P + CURVATURE, i)] * (fast_atan(bs) - bs)
-
-
-@njit(cache=True, inline="always")
-def _magic_atan(work, f, i):
-    work[_at(_Q + f, i)] = fast_atan(work[_at(_Q + f, i)])
-
-
-@njit(cache=True, inline="always")
-def _magic_sin(work, f, i):
-    work[_at(_Q + f, i)] = fast_sin(work[_at(_P + SHAPE, i)] * work[_at(_Q + f, i)])
+_SLIP_PHASES = _make_slip_phases(fast_atan, fast_sin, fast_sincos)
+_FAST_SLIP_PHASES = _make_slip_phases(approx_atan, approx_sin, approx_sincos)
 
 
 @njit(cache=True, inline="always")
@@ -306,30 +328,36 @@ def _make_slip_integrator():
     Below WIDE_LANES active lanes the one-loop stage of _make_integrator runs instead (with
     256-bit vectors over lanes rounded to SIMD_ROUND): the phased loops ran slower there."""
 
-    def make_stage(src, final):
+    def make_stage(src, final, phases):
+        inputs, slip_angle, magic_phi, magic_atan, magic_sin = phases
+
         @njit(cache=True, error_model="numpy")
         def stage(work, lanes, keep, weight, step):
             _prefer_512_bit()
             n = min(lanes, LANES)
             for i in range(n):
-                _slip_inputs(work, src, i)
+                inputs(work, src, i)
             for i in range(n):
-                _slip_angle(work, i)
+                slip_angle(work, i)
             for f in range(3):
                 for i in range(n):
-                    _magic_phi(work, f, i)
+                    magic_phi(work, f, i)
             for f in range(3):
                 for i in range(n):
-                    _magic_atan(work, f, i)
+                    magic_atan(work, f, i)
             for f in range(3):
                 for i in range(n):
-                    _magic_sin(work, f, i)
+                    magic_sin(work, f, i)
             for i in range(n):
                 _slip_update(work, src, i, final, keep, weight, step)
 
         return stage
 
-    return _make_integrator(_slip_at, make_stage)
+    return _make_integrator(
+        _slip_at,
+        lambda src, final: make_stage(src, final, _SLIP_PHASES),
+        lambda src, final: make_stage(src, final, _FAST_SLIP_PHASES),
+    )
 
 
 _integrate_slip = _make_slip_integrator()
@@ -344,12 +372,12 @@ def _state_row(plant, field):
 
 @njit(cache=True, error_model="numpy")
 def _advance_chunk(plant, first, count, state, actions, modes, integrals, torque, params, mu,
-                   dt, substeps, rk4):  # fmt: skip
+                   dt, substeps, rk4, fast):  # fmt: skip
     """Lanes ``first .. first+count`` (robots flattened over the batch) through one control step."""
     robots = state.shape[1]
     size = 8 if plant == SLIP else 5
     lanes = min(LANES, (count + SIMD_ROUND - 1) // SIMD_ROUND * SIMD_ROUND)
-    if lanes >= WIDE_LANES:
+    if lanes >= WIDE_LANES or fast:
         lanes = min(LANES, (count + WIDE_ROUND - 1) // WIDE_ROUND * WIDE_ROUND)
     work = np.zeros(_ROWS * LANES)
     for i in range(lanes):
@@ -367,9 +395,9 @@ def _advance_chunk(plant, first, count, state, actions, modes, integrals, torque
         work[_at(_R_INERTIA, i)] = 1.0 / params[b, r, INERTIA]
         work[_at(_R_WHEEL, i)] = 1.0 / params[b, r, WHEEL_INERTIA]
     if plant == SLIP:
-        _integrate_slip(work, lanes, dt, substeps, rk4)
+        _integrate_slip(work, lanes, dt, substeps, rk4, fast)
     else:
-        _integrate_rigid(work, lanes, dt, substeps, rk4)
+        _integrate_rigid(work, lanes, dt, substeps, rk4, fast)
     for i in range(count):
         g = first + i
         b, r = g // robots, g % robots
@@ -402,7 +430,7 @@ def _healthy(plant, st, limit_position, limit_speed):
 
 
 def _integrate_all(plant, state, actions, modes, integrals, applied_torque, params, mu, dt,
-                   substeps, rk4):  # fmt: skip
+                   substeps, rk4, fast):  # fmt: skip
     """Every robot through one control step: exact arcs (kinematic) or chunks of lanes."""
     batch, robots = state.shape[0], state.shape[1]
     total = batch * robots
@@ -415,7 +443,7 @@ def _integrate_all(plant, state, actions, modes, integrals, applied_torque, para
         first = c * LANES
         _advance_chunk(
             plant, first, min(LANES, total - first), state, actions, modes, integrals,
-            applied_torque, params, mu, dt, substeps, rk4,
+            applied_torque, params, mu, dt, substeps, rk4, fast,
         )  # fmt: skip
 
 
@@ -459,7 +487,7 @@ _undo_parallel = njit(cache=True, error_model="numpy", parallel=True)(
 @njit(cache=True, error_model="numpy")
 def control_step_serial(
     plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
-    limit_position, limit_speed, diverged,
+    fast, limit_position, limit_speed, diverged,
 ):  # fmt: skip
     """One control step for the whole batch, in place. A formation whose state turns
     non-finite or absurd is restored to its state at the start of the step and flagged in
@@ -467,7 +495,7 @@ def control_step_serial(
     physics substep (the whole control step for the kinematic plant, ``substeps`` = 1)."""
     start_state, start_integrals = state.copy(), integrals.copy()
     _integrate_serial(plant, state, actions, modes, integrals, applied_torque, params, mu, dt,
-                      substeps, rk4)  # fmt: skip
+                      substeps, rk4, fast)  # fmt: skip
     _undo_serial(plant, state, integrals, start_state, start_integrals, limit_position,
                  limit_speed, diverged)  # fmt: skip
 
@@ -475,13 +503,13 @@ def control_step_serial(
 @njit(cache=True, error_model="numpy")
 def control_step_parallel(
     plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
-    limit_position, limit_speed, diverged,
+    fast, limit_position, limit_speed, diverged,
 ):  # fmt: skip
     """:func:`control_step_serial` with the robots' chunks in parallel threads (the parallel
     loops live in their own functions: a prange inside a branch of this one was lowered
     serially)."""
     start_state, start_integrals = state.copy(), integrals.copy()
     _integrate_parallel(plant, state, actions, modes, integrals, applied_torque, params, mu,
-                        dt, substeps, rk4)  # fmt: skip
+                        dt, substeps, rk4, fast)  # fmt: skip
     _undo_parallel(plant, state, integrals, start_state, start_integrals, limit_position,
                    limit_speed, diverged)  # fmt: skip
