@@ -60,3 +60,10 @@ def test_the_approximate_functions_of_fast_rhs_are_within_their_stated_tolerance
     got = fast_math.evaluate(x, "approx_sincos")
     assert np.max(np.abs(got[:, 0] - np.sin(x))) < 1e-12
     assert np.max(np.abs(got[:, 1] - np.cos(x))) < 1e-12
+
+
+def test_the_wide_sincos_gives_the_bits_of_fast_sincos(rng):
+    x = _samples(rng)
+    x = x[np.abs(x) < 1e5]
+    a, b = fast_math.evaluate(x, "sincos"), fast_math.evaluate(x, "sincos_wide")
+    assert np.array_equal(a.view(np.uint64), b.view(np.uint64))

@@ -104,8 +104,21 @@ def fast_sincos(x):
     k = np.floor(x * _TWO_OVER_PI + 0.5)
     r = ((x - k * _PIO2_A) - k * _PIO2_B) - k * _PIO2_C
     s, c = _sin_poly(r), _cos_poly(r)
-    # np.int64(), not int(): numba's int() is a call that LLVM's loop vectoriser can meet
-    # before it is inlined (it then left a lane loop scalar); np.int64() is a plain conversion
+    quadrant = int(k) & 3
+    odd = (quadrant & 1) == 1
+    sign = -1.0 if quadrant >= 2 else 1.0
+    return sign * (c if odd else s), sign * (-s if odd else c)
+
+
+@njit(cache=True, inline="always")
+def fast_sincos_wide(x):
+    """:func:`fast_sincos`, the same bits, for the kernel's phased 512-bit lane loops: the
+    quadrant through np.int64(), a plain conversion. numba's int() is a call that LLVM's loop
+    vectoriser can meet before it is inlined, and it then left such a loop scalar; in the
+    one-loop lane stage int() ran ~10% faster at batch 1, so fast_sincos keeps it."""
+    k = np.floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - k * _PIO2_A) - k * _PIO2_B) - k * _PIO2_C
+    s, c = _sin_poly(r), _cos_poly(r)
     quadrant = np.int64(k) & 3
     odd = (quadrant & 1) == 1
     sign = -1.0 if quadrant >= 2 else 1.0
@@ -115,6 +128,11 @@ def fast_sincos(x):
 @njit(cache=True, inline="always")
 def fast_sin(x):
     return fast_sincos(x)[0]
+
+
+@njit(cache=True, inline="always")
+def fast_sin_wide(x):
+    return fast_sincos_wide(x)[0]
 
 
 @njit(cache=True, inline="always")
@@ -165,6 +183,8 @@ def _evaluate(values, which):
             out[i, 1] = 0.0
         elif which == 1:
             out[i, 0], out[i, 1] = fast_sincos(values[i])
+        elif which == 4:
+            out[i, 0], out[i, 1] = fast_sincos_wide(values[i])
         elif which == 2:
             out[i, 0] = approx_atan(values[i])
             out[i, 1] = 0.0
@@ -249,10 +269,10 @@ def divide_all(numerators, denominators):
     return out
 
 
-_FUNCTIONS = {"atan": 0, "sincos": 1, "approx_atan": 2, "approx_sincos": 3}
+_FUNCTIONS = {"atan": 0, "sincos": 1, "approx_atan": 2, "approx_sincos": 3, "sincos_wide": 4}
 
 
 def evaluate(values: np.ndarray, function: str) -> np.ndarray:
     """Evaluate "atan" (→ (n, 2) with atan in column 0) or "sincos" (or their "approx_"
-    variants) over a 1-D array (tests)."""
+    variants, or "sincos_wide") over a 1-D array (tests)."""
     return _evaluate(np.ascontiguousarray(values, dtype=float), _FUNCTIONS[function])

@@ -29,8 +29,8 @@ from formation_env.dynamics.fast_math import (
     approx_sincos,
     divide,
     fast_atan,
-    fast_sin,
-    fast_sincos,
+    fast_sin_wide,
+    fast_sincos_wide,
 )
 from formation_env.dynamics.kinematic import exact_step_compiled
 from formation_env.dynamics.rigid import rigid_rhs_compiled
@@ -275,7 +275,7 @@ def _make_slip_phases(atan, sin, sincos):
     return inputs, slip_angle, magic_phi, magic_atan, magic_sin
 
 
-_SLIP_PHASES = _make_slip_phases(fast_atan, fast_sin, fast_sincos)
+_SLIP_PHASES = _make_slip_phases(fast_atan, fast_sin_wide, fast_sincos_wide)
 _FAST_SLIP_PHASES = _make_slip_phases(approx_atan, approx_sin, approx_sincos)
 
 
