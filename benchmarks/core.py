@@ -2,10 +2,11 @@
 
 Usage: python benchmarks/core.py [--repeats 5] [--json]
 
-For each plant (leader + 2 followers, physics 1 ms, control 20 ms) it times ``BatchSim.step`` at
-batch 1 and batch 4096 and prints the median of ``--repeats`` runs: control steps/s, robot
-control steps/s (robots × steps per second), robot substeps/s and ns per RHS evaluation (RK4: 4
-per substep; the kinematic plant integrates exactly, one arc per control step). Also the import
+For each plant (leader + 2 followers, physics 1 ms, control 20 ms; "slip_fast" is the slip plant
+with SimParams.fast_rhs) it times ``BatchSim.step`` at batch 1 and batch 4096 and prints the
+median of ``--repeats`` runs: control steps/s, robot control steps/s (robots × steps per
+second), robot substeps/s and ns per RHS evaluation (RK4: 4 per substep; the kinematic plant
+integrates exactly, one arc per control step). Also the import
 time with a warm numba cache and the first-compile time (in a fresh cache directory).
 With --json the last line is one JSON object with the figures.
 """
@@ -25,11 +26,18 @@ import numpy as np
 
 from formation_env import BatchSim, SimParams, get_scenario
 
-PLANTS = {"slip": "paper_b_mu07", "rigid": "paper_b_no_slip", "kinematic": "paper_a_case1"}
+PLANTS = {
+    "slip": "paper_b_mu07",
+    "slip_fast": "paper_b_mu07",  # SimParams.fast_rhs (opt-in approximate RHS)
+    "rigid": "paper_b_no_slip",
+    "kinematic": "paper_a_case1",
+}
 
 
 def _scenario(plant: str):
     base = get_scenario(PLANTS[plant])
+    if plant == "slip_fast":
+        return base.replace(sim=SimParams(physics_dt=1e-3, control_dt=0.02, fast_rhs=True))
     if plant == "kinematic":
         base = base.replace(parents=(0, 0), desired_distance=(3.0, 3.0), desired_bearing=(0.5, 0.5),
                             follower_start=base.follower_start[:2])  # fmt: skip
@@ -76,7 +84,7 @@ def main() -> None:
 
     results: dict[str, float] = {}
     substeps = 20
-    for plant in ("slip", "rigid", "kinematic"):
+    for plant in ("slip", "slip_fast", "rigid", "kinematic"):
         robots = 3
         for batch in (1, 4096):
             runs = [_time_steps(plant, batch, args.seconds) for _ in range(args.repeats)]
