@@ -11,7 +11,9 @@ Each chunk copies its robots into one 1-D work buffer, row ``k`` of the buffer h
 ``k`` of every lane (structure of arrays), integrates all substeps there, and copies back. Every
 access is ``work[ROW * LANES + lane]`` with compile-time rows, so LLVM can prove the rows never
 overlap and vectorises the lane loops (the RHS, with the branch-free fast_math functions, runs
-4 lanes per instruction). Chunks run in parallel threads for large batches.
+4 lanes per 256-bit instruction in one loop for small batches; from WIDE_LANES active lanes on,
+the slip plant's RHS runs in phases of 512-bit lane loops, see _make_slip_integrator). Chunks
+run in parallel threads for large batches.
 """
 
 from __future__ import annotations
