@@ -169,16 +169,19 @@ class BatchSim:
         # The compiled step's calls, with their arguments of fixed types (the live arrays,
         # replaced never, changed in place), called without numba's per-call re-typing
         # (formation_env/compiled_call.py): every call passes (B, R, 2) C-contiguous floats.
-        self._step_function = FixedTypes(
-            kernel.control_step_parallel
-            if self.batch_size >= kernel.PARALLEL_MIN_BATCH
-            else kernel.control_step_serial
-        )
         sim, kinematic = scenario.sim, self._plant_code == kernel.KINEMATIC
+        parallel = self.batch_size >= kernel.PARALLEL_MIN_BATCH
+        if sim.fast_rhs:
+            step = (
+                kernel.control_step_fast_parallel if parallel else kernel.control_step_fast_serial
+            )
+        else:
+            step = kernel.control_step_parallel if parallel else kernel.control_step_serial
+        self._step_function = FixedTypes(step)
         self._kernel_arguments = (  # after (plant, state, actions)
             self._modes, self._integrals, self.applied_torque, self.params, self.mu,
             sim.control_dt if kinematic else sim.physics_dt, 1 if kinematic else sim.substeps,
-            sim.integrator == "rk4", sim.fast_rhs, sim.divergence_position, sim.divergence_speed,
+            sim.integrator == "rk4", sim.divergence_position, sim.divergence_speed,
             self.diverged,
         )  # fmt: skip
         self._record, self._dt = FixedTypes(_record), sim.control_dt

@@ -144,7 +144,7 @@ def _torques(work, lanes, dt):
         work[_at(_SUM2, i)] += tau2
 
 
-def _make_integrator(rhs_at, make_wide_stage=None, make_fast_stage=None):
+def _make_integrator(rhs_at, make_wide_stage=None, small_lanes=True):
     """The substep loop for one plant, over ``rhs_at(work, src, i)`` → the 8 derivatives at lane
     ``i`` of the state stored from row ``src``. Every stage is its own lane loop with constant
     rows (no branch inside), which is what lets LLVM vectorise it."""
@@ -169,20 +169,14 @@ def _make_integrator(rhs_at, make_wide_stage=None, make_fast_stage=None):
     def make_stage(src, final):
         lane_stage = make_lane_stage(src, final)
         if make_wide_stage is None:
-
-            @njit(cache=True, error_model="numpy")
-            def only_stage(work, lanes, keep, weight, step, fast):
-                lane_stage(work, lanes, keep, weight, step)
-
-            return only_stage
+            return lane_stage
         wide_stage = make_wide_stage(src, final)
-        fast_stage = make_fast_stage(src, final)
+        if not small_lanes:
+            return wide_stage
 
         @njit(cache=True, error_model="numpy")
-        def stage(work, lanes, keep, weight, step, fast):
-            if fast:
-                fast_stage(work, lanes, keep, weight, step)
-            elif lanes >= WIDE_LANES:
+        def stage(work, lanes, keep, weight, step):
+            if lanes >= WIDE_LANES:
                 wide_stage(work, lanes, keep, weight, step)
             else:
                 lane_stage(work, lanes, keep, weight, step)
@@ -193,16 +187,16 @@ def _make_integrator(rhs_at, make_wide_stage=None, make_fast_stage=None):
     final_from_stage, final_from_state = make_stage(_T, True), make_stage(_X, True)
 
     @njit(cache=True, error_model="numpy")
-    def integrate(work, lanes, dt, substeps, rk4, fast):
+    def integrate(work, lanes, dt, substeps, rk4):
         for _ in range(substeps):
             _torques(work, lanes, dt)
             if rk4:
-                from_state(work, lanes, 0.0, 1.0, 0.5 * dt, fast)
-                from_stage(work, lanes, 1.0, 2.0, 0.5 * dt, fast)
-                from_stage(work, lanes, 1.0, 2.0, dt, fast)
-                final_from_stage(work, lanes, 0.0, 0.0, dt / 6.0, fast)
+                from_state(work, lanes, 0.0, 1.0, 0.5 * dt)
+                from_stage(work, lanes, 1.0, 2.0, 0.5 * dt)
+                from_stage(work, lanes, 1.0, 2.0, dt)
+                final_from_stage(work, lanes, 0.0, 0.0, dt / 6.0)
             else:  # explicit Euler, K kept at zero: X = X + dt·f(X)
-                final_from_state(work, lanes, 0.0, 0.0, dt, fast)
+                final_from_state(work, lanes, 0.0, 0.0, dt)
 
     return integrate
 
@@ -355,14 +349,14 @@ def _make_slip_integrator():
 
         return stage
 
-    return _make_integrator(
-        _slip_at,
-        lambda src, final: make_stage(src, final, _SLIP_PHASES),
-        lambda src, final: make_stage(src, final, _FAST_SLIP_PHASES),
+    exact = _make_integrator(_slip_at, lambda src, final: make_stage(src, final, _SLIP_PHASES))
+    fast = _make_integrator(
+        _slip_at, lambda src, final: make_stage(src, final, _FAST_SLIP_PHASES), small_lanes=False
     )
+    return exact, fast
 
 
-_integrate_slip = _make_slip_integrator()
+_integrate_slip, _integrate_slip_fast = _make_slip_integrator()
 _integrate_rigid = _make_integrator(_rigid_at)
 
 
@@ -372,14 +366,17 @@ def _state_row(plant, field):
     return field + 3 if plant == RIGID and field >= 3 else field
 
 
-@njit(cache=True, error_model="numpy")
+FAST = False
+"""True in the copies of the functions below that make the fast_rhs kernel (_kernel_copy)."""
+
+
 def _advance_chunk(plant, first, count, state, actions, modes, integrals, torque, params, mu,
-                   dt, substeps, rk4, fast):  # fmt: skip
+                   dt, substeps, rk4):  # fmt: skip
     """Lanes ``first .. first+count`` (robots flattened over the batch) through one control step."""
     robots = state.shape[1]
     size = 8 if plant == SLIP else 5
     lanes = min(LANES, (count + SIMD_ROUND - 1) // SIMD_ROUND * SIMD_ROUND)
-    if lanes >= WIDE_LANES or fast:
+    if lanes >= WIDE_LANES or FAST:
         lanes = min(LANES, (count + WIDE_ROUND - 1) // WIDE_ROUND * WIDE_ROUND)
     work = np.zeros(_ROWS * LANES)
     for i in range(lanes):
@@ -397,9 +394,9 @@ def _advance_chunk(plant, first, count, state, actions, modes, integrals, torque
         work[_at(_R_INERTIA, i)] = 1.0 / params[b, r, INERTIA]
         work[_at(_R_WHEEL, i)] = 1.0 / params[b, r, WHEEL_INERTIA]
     if plant == SLIP:
-        _integrate_slip(work, lanes, dt, substeps, rk4, fast)
+        _integrate_slip(work, lanes, dt, substeps, rk4)
     else:
-        _integrate_rigid(work, lanes, dt, substeps, rk4, fast)
+        _integrate_rigid(work, lanes, dt, substeps, rk4)
     for i in range(count):
         g = first + i
         b, r = g // robots, g % robots
@@ -432,7 +429,7 @@ def _healthy(plant, st, limit_position, limit_speed):
 
 
 def _integrate_all(plant, state, actions, modes, integrals, applied_torque, params, mu, dt,
-                   substeps, rk4, fast):  # fmt: skip
+                   substeps, rk4):  # fmt: skip
     """Every robot through one control step: exact arcs (kinematic) or chunks of lanes."""
     batch, robots = state.shape[0], state.shape[1]
     total = batch * robots
@@ -445,7 +442,7 @@ def _integrate_all(plant, state, actions, modes, integrals, applied_torque, para
         first = c * LANES
         _advance_chunk(
             plant, first, min(LANES, total - first), state, actions, modes, integrals,
-            applied_torque, params, mu, dt, substeps, rk4, fast,
+            applied_torque, params, mu, dt, substeps, rk4,
         )  # fmt: skip
 
 
@@ -462,23 +459,38 @@ def _undo_unhealthy(plant, state, integrals, start_state, start_integrals, limit
             diverged[b] = True
 
 
-def _named_copy(function, suffix: str):
-    """The same Python function under another name. numba's on-disk cache is keyed by the
-    function's qualified name, line and code, NOT by its compile options: compiled serially
-    and in parallel from one function, the two variants share one cache entry and whichever
-    is compiled first is loaded for both (the parallel kernel then ran serially, at half the
-    speed on two cores). Distinct names give distinct entries."""
+def _named_copy(function, suffix: str, **names):
+    """The same Python function under another name (and with the global ``names`` replaced).
+    numba's on-disk cache is keyed by the function's qualified name, line and code, NOT by its
+    compile options: compiled serially and in parallel from one function, the two variants
+    share one cache entry and whichever is compiled first is loaded for both (the parallel
+    kernel then ran serially, at half the speed on two cores). Distinct names give distinct
+    entries."""
     copy = types.FunctionType(
-        function.__code__, function.__globals__, function.__name__ + suffix,
+        function.__code__, {**function.__globals__, **names}, function.__name__ + suffix,
         function.__defaults__, function.__closure__,
     )  # fmt: skip
     copy.__qualname__ = function.__qualname__ + suffix
     return copy
 
 
-_integrate_serial = njit(cache=True, error_model="numpy")(_named_copy(_integrate_all, "_serial"))
+# The fast_rhs kernel is a copy of the whole call chain with the fast slip integrator in it,
+# so that the default kernel does not compile (or even contain) the approximate variants.
+_advance_exact = njit(cache=True, error_model="numpy")(_named_copy(_advance_chunk, "_exact"))
+_advance_fast = njit(cache=True, error_model="numpy")(
+    _named_copy(_advance_chunk, "_fast", FAST=True, _integrate_slip=_integrate_slip_fast)
+)
+_integrate_serial = njit(cache=True, error_model="numpy")(
+    _named_copy(_integrate_all, "_serial", _advance_chunk=_advance_exact)
+)
 _integrate_parallel = njit(cache=True, error_model="numpy", parallel=True)(
-    _named_copy(_integrate_all, "_parallel")
+    _named_copy(_integrate_all, "_parallel", _advance_chunk=_advance_exact)
+)
+_integrate_fast_serial = njit(cache=True, error_model="numpy")(
+    _named_copy(_integrate_all, "_fast_serial", _advance_chunk=_advance_fast)
+)
+_integrate_fast_parallel = njit(cache=True, error_model="numpy", parallel=True)(
+    _named_copy(_integrate_all, "_fast_parallel", _advance_chunk=_advance_fast)
 )
 _undo_serial = njit(cache=True, error_model="numpy")(_named_copy(_undo_unhealthy, "_serial"))
 _undo_parallel = njit(cache=True, error_model="numpy", parallel=True)(
@@ -489,7 +501,7 @@ _undo_parallel = njit(cache=True, error_model="numpy", parallel=True)(
 @njit(cache=True, error_model="numpy")
 def control_step_serial(
     plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
-    fast, limit_position, limit_speed, diverged,
+    limit_position, limit_speed, diverged,
 ):  # fmt: skip
     """One control step for the whole batch, in place. A formation whose state turns
     non-finite or absurd is restored to its state at the start of the step and flagged in
@@ -497,7 +509,7 @@ def control_step_serial(
     physics substep (the whole control step for the kinematic plant, ``substeps`` = 1)."""
     start_state, start_integrals = state.copy(), integrals.copy()
     _integrate_serial(plant, state, actions, modes, integrals, applied_torque, params, mu, dt,
-                      substeps, rk4, fast)  # fmt: skip
+                      substeps, rk4)  # fmt: skip
     _undo_serial(plant, state, integrals, start_state, start_integrals, limit_position,
                  limit_speed, diverged)  # fmt: skip
 
@@ -505,13 +517,25 @@ def control_step_serial(
 @njit(cache=True, error_model="numpy")
 def control_step_parallel(
     plant, state, actions, modes, integrals, applied_torque, params, mu, dt, substeps, rk4,
-    fast, limit_position, limit_speed, diverged,
+    limit_position, limit_speed, diverged,
 ):  # fmt: skip
     """:func:`control_step_serial` with the robots' chunks in parallel threads (the parallel
     loops live in their own functions: a prange inside a branch of this one was lowered
     serially)."""
     start_state, start_integrals = state.copy(), integrals.copy()
     _integrate_parallel(plant, state, actions, modes, integrals, applied_torque, params, mu,
-                        dt, substeps, rk4, fast)  # fmt: skip
+                        dt, substeps, rk4)  # fmt: skip
     _undo_parallel(plant, state, integrals, start_state, start_integrals, limit_position,
                    limit_speed, diverged)  # fmt: skip
+
+
+control_step_fast_serial = njit(cache=True, error_model="numpy")(
+    _named_copy(control_step_serial.py_func, "_fast", _integrate_serial=_integrate_fast_serial)
+)
+"""control_step_serial with the approximate slip RHS (SimParams.fast_rhs)."""
+control_step_fast_parallel = njit(cache=True, error_model="numpy")(
+    _named_copy(
+        control_step_parallel.py_func, "_fast", _integrate_parallel=_integrate_fast_parallel
+    )
+)
+"""control_step_parallel with the approximate slip RHS (SimParams.fast_rhs)."""
