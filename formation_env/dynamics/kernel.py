@@ -97,10 +97,16 @@ _ROWS = _Q + 6
 
 @intrinsic
 def _prefer_512_bit(typingctx):
-    """Marks the calling function "prefer-vector-width"="512" for LLVM."""
+    """Marks the calling function "prefer-vector-width"="512" for LLVM (its default is 256 on
+    AVX-512 CPUs; without AVX-512 the attribute changes nothing). llvmlite's attribute set
+    admits only known names, so the string attribute goes in through ``set.add``; should a
+    later llvmlite refuse that, the function compiles without it (256-bit, the same bits)."""
 
     def codegen(context, builder, signature, args):
-        set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+        try:
+            set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+        except TypeError:
+            pass
         return context.get_dummy_value()
 
     return nb_types.none(), codegen
