@@ -177,6 +177,8 @@ class BatchSim:
             )
         else:
             step = kernel.control_step_parallel if parallel else kernel.control_step_serial
+            if self.batch_size * self.num_robots < kernel.WIDE_LANES:
+                step = kernel.control_step_small  # the same bits, fewer stages compiled
         self._step_function = FixedTypes(step)
         self._kernel_arguments = (  # after (plant, state, actions)
             self._modes, self._integrals, self.applied_torque, self.params, self.mu,

@@ -116,3 +116,20 @@ def test_fast_rhs_is_an_opt_in_within_its_tolerance():
     assert not np.array_equal(exact, fast)
     np.testing.assert_allclose(fast, exact, rtol=1e-9, atol=1e-9)
     assert np.array_equal(fast[0], _run(1, True)[0])  # any batch size: the same code path
+
+
+@pytest.mark.parametrize("batch", [1, 10])
+def test_the_small_batch_kernel_gives_the_serial_kernels_bits(batch):
+    from formation_env import BatchSim, get_scenario
+    from formation_env.dynamics import kernel
+
+    scenario = get_scenario("random")
+    sims = [BatchSim(scenario, batch_size=batch, seed=3) for _ in range(2)]
+    assert sims[0]._step_function.dispatcher is kernel.control_step_small
+    sims[1]._step_function = type(sims[1]._step_function)(kernel.control_step_serial)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        actions = rng.uniform(-3, 3, (batch, scenario.num_robots, 2))
+        for sim in sims:
+            sim.step(actions)
+    np.testing.assert_array_equal(sims[0].state, sims[1].state)

@@ -363,6 +363,8 @@ def _make_slip_integrator():
 
 
 _integrate_slip, _integrate_slip_fast = _make_slip_integrator()
+_integrate_slip_small = _make_integrator(_slip_at)
+"""The one-loop stage alone: what _integrate_slip runs below WIDE_LANES active lanes."""
 _integrate_rigid = _make_integrator(_rigid_at)
 
 
@@ -492,6 +494,15 @@ _integrate_serial = njit(cache=True, error_model="numpy")(
 _integrate_parallel = njit(cache=True, error_model="numpy", parallel=True)(
     _named_copy(_integrate_all, "_parallel", _advance_chunk=_advance_exact)
 )
+# Batches of fewer than WIDE_LANES robots never reach the phased stages: their own copy of the
+# serial chain without them, so that a command that only steps small batches (a paper's
+# reproduction, the PettingZoo face) does not compile them (about 10 s of a first run).
+_advance_small = njit(cache=True, error_model="numpy")(
+    _named_copy(_advance_chunk, "_small", _integrate_slip=_integrate_slip_small)
+)
+_integrate_small = njit(cache=True, error_model="numpy")(
+    _named_copy(_integrate_all, "_small", _advance_chunk=_advance_small)
+)
 _integrate_fast_serial = njit(cache=True, error_model="numpy")(
     _named_copy(_integrate_all, "_fast_serial", _advance_chunk=_advance_fast)
 )
@@ -535,6 +546,11 @@ def control_step_parallel(
                    limit_speed, diverged)  # fmt: skip
 
 
+control_step_small = njit(cache=True, error_model="numpy")(
+    _named_copy(control_step_serial.py_func, "_small", _integrate_serial=_integrate_small)
+)
+"""control_step_serial for batches of fewer than WIDE_LANES robots: the same bits, without
+the phased stages compiled in."""
 control_step_fast_serial = njit(cache=True, error_model="numpy")(
     _named_copy(control_step_serial.py_func, "_fast", _integrate_serial=_integrate_fast_serial)
 )
