@@ -101,7 +101,8 @@ def run_episodes(
     run = FormationEpisodes(scenario, episodes, EnvConfig(action_type=policy.action_type))
     run.reset(simulator_seed=seed)
     policy.reset(run.view)
-    start = _leader_arc(scenario, run.sim)
+    pool = scenario.make_path_pool()
+    start = _leader_arc(pool, run.sim)
     scale = run.action_scale
     limit = scenario.formation_broken_distance
     cap = reward_module.BROKEN_DISTANCE_WHEN_OFF if limit is None else limit
@@ -141,16 +142,16 @@ def run_episodes(
         "broken": (~alive).astype(float),
         "mu": run.sim.base_mu.copy(),
         "procrustes": series,
-        "leader_progress": _leader_arc(scenario, run.sim) - start,
+        "leader_progress": _leader_arc(pool, run.sim) - start,
         "nominal_progress": run.sim.leader_speed * steps * scenario.sim.control_dt,
     }
 
 
-def _leader_arc(scenario: Scenario, sim: Any) -> np.ndarray:
+def _leader_arc(pool: Any, sim: Any) -> np.ndarray:
     """(B,) arc length of the closest point of each leader's path to its true look-ahead point
     (the view may carry the scenario's sensor noise)."""
     truth = formation_view(sim)
-    query = scenario.make_path_pool().query(truth.look_ahead[:, 0], None, sim.path_index)
+    query = pool.query(truth.look_ahead[:, 0], None, sim.path_index)
     return np.asarray(query.arc_length, dtype=float)
 
 

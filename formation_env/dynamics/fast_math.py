@@ -42,15 +42,22 @@ _PIO2_C = 3.5215598651832e-27
 
 
 @njit(cache=True, inline="always")
-def fast_atan(x):
-    """atan(x) for a float x. Branch-free (selects only), so that lane loops vectorise."""
+def _atan_reduction(x):
+    """(t, base) with atan|x| = base + atan t and |t| ≤ tan(π/8): 1/x beyond tan 3π/8,
+    (x−1)/(x+1) beyond tan π/8. Selects only, so that lane loops vectorise."""
     t = abs(x)
     big = t > _TAN_3PI_8
     mid = t > _TAN_PI_8
     numerator = -1.0 if big else (t - 1.0 if mid else t)
     denominator = t if big else (t + 1.0 if mid else 1.0)
     base = _PI_2 if big else (_PI_4 if mid else 0.0)
-    t = numerator / denominator
+    return numerator / denominator, base
+
+
+@njit(cache=True, inline="always")
+def fast_atan(x):
+    """atan(x) for a float x. Branch-free (selects only), so that lane loops vectorise."""
+    t, base = _atan_reduction(x)
     z = t * t
     p = _ATAN_POLY[0]
     p = p * z + _ATAN_POLY[1]
@@ -212,13 +219,7 @@ _ATAN_FAST = (
 @njit(cache=True, inline="always")
 def approx_atan(x):
     """atan(x), relative error ~1e-12 (the reductions of :func:`fast_atan`)."""
-    t = abs(x)
-    big = t > _TAN_3PI_8
-    mid = t > _TAN_PI_8
-    numerator = -1.0 if big else (t - 1.0 if mid else t)
-    denominator = t if big else (t + 1.0 if mid else 1.0)
-    base = _PI_2 if big else (_PI_4 if mid else 0.0)
-    t = numerator / denominator
+    t, base = _atan_reduction(x)
     z = t * t
     p = _ATAN_FAST[0]
     p = fma(p, z, _ATAN_FAST[1])

@@ -150,6 +150,19 @@ def _torques(work, lanes, dt):
         work[_at(_SUM2, i)] += tau2
 
 
+@njit(cache=True, inline="always")
+def _rk_update(work, i, d, final, keep, weight, step):
+    """Lane ``i``'s RK bookkeeping with the derivatives ``d`` (8): not final: K = keep·K +
+    weight·d, T = X + step·d; final: X = X + step·(K + d)."""
+    for j in range(8):
+        x, k = work[_at(_X + j, i)], work[_at(_K + j, i)]
+        if final:
+            work[_at(_X + j, i)] = x + step * (k + d[j])
+        else:
+            work[_at(_K + j, i)] = keep * k + weight * d[j]
+            work[_at(_T + j, i)] = x + step * d[j]
+
+
 def _make_integrator(rhs_at, make_wide_stage=None, small_lanes=True):
     """The substep loop for one plant, over ``rhs_at(work, src, i)`` → the 8 derivatives at lane
     ``i`` of the state stored from row ``src``. Every stage is its own lane loop with constant
@@ -161,14 +174,7 @@ def _make_integrator(rhs_at, make_wide_stage=None, small_lanes=True):
             # not final: K = keep·K + weight·d, T = X + step·d;  final: X = X + step·(K + d)
             # (the min() bounds the trip count by LANES: LLVM then proves the rows disjoint)
             for i in range(min(lanes, LANES)):
-                d = rhs_at(work, src, i)
-                for j in range(8):
-                    x, k = work[_at(_X + j, i)], work[_at(_K + j, i)]
-                    if final:
-                        work[_at(_X + j, i)] = x + step * (k + d[j])
-                    else:
-                        work[_at(_K + j, i)] = keep * k + weight * d[j]
-                        work[_at(_T + j, i)] = x + step * d[j]
+                _rk_update(work, i, rhs_at(work, src, i), final, keep, weight, step)
 
         return stage
 
@@ -308,13 +314,7 @@ def _slip_update(work, src, i, final, keep, weight, step):
         divide(work[_at(_TAU1, i)] - radius * force1, wheel_inertia, r_wheel),
         divide(work[_at(_TAU2, i)] - radius * force2, wheel_inertia, r_wheel),
     )
-    for j in range(8):
-        x, k = work[_at(_X + j, i)], work[_at(_K + j, i)]
-        if final:
-            work[_at(_X + j, i)] = x + step * (k + d[j])
-        else:
-            work[_at(_K + j, i)] = keep * k + weight * d[j]
-            work[_at(_T + j, i)] = x + step * d[j]
+    _rk_update(work, i, d, final, keep, weight, step)
 
 
 def _make_slip_integrator():
