@@ -459,7 +459,7 @@ class _SlidingMode(Policy):
         p = self._params
         elapsed = view.time - self._start
         shape = self._integral.shape
-        error, surface, command, clipped = (np.empty(shape) for _ in range(4))
+        error, surface, command, clipped = np.empty((4, *shape))  # one allocation
         sliding_mode_step(
             view.motion, view.errors, view.parents, view.desired_distance, view.desired_bearing,
             float(view.offset), elapsed, float(view.control_dt), p["A"], p["B"], p["C"],

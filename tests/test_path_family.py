@@ -90,3 +90,29 @@ def test_compiled_frame_equals_the_numpy_queries():
     np.testing.assert_allclose(got[1], q.lateral, atol=1e-9)
     np.testing.assert_allclose(np.angle(np.exp(1j * (got[2] - q.heading))), 0.0, atol=1e-9)
     np.testing.assert_allclose(got[3], q.curvature, atol=1e-7)
+
+
+def test_equal_specs_share_one_built_path_and_its_search_index(monkeypatch):
+    from formation_env.paths import registry
+
+    spec = dict(presets.HELD_OUT_PATHS[0])
+    first, again = paths.make(spec), paths.make(dict(spec))
+    assert first is again  # two pools of one family build each path's index once
+    assert paths.PathPool([spec]).paths[0] is first
+    other = paths.make({**spec, "seed": spec["seed"] + 5000})
+    assert other is not first and other != first
+    # a spec json cannot spell is built afresh each time, never shared
+    odd = {"name": "circle", "radius": np.float32(4.0)}
+    assert paths.make(odd) is not paths.make(odd)
+    # bad specs are not remembered: they raise every time
+    for _ in range(2):
+        with pytest.raises(ValueError, match="turn_angle"):
+            paths.make({"name": "l_shape", "turn_angle": 3.0})
+    # least recently used out first, the bound held
+    monkeypatch.setattr(registry, "BUILT_PATHS", 2)
+    registry._built.clear()
+    a, b = paths.make("circle"), paths.make("straight")
+    assert paths.make("circle") is a  # now the most recent
+    paths.make("figure_eight")  # evicts "straight"
+    assert len(registry._built) == 2
+    assert paths.make("circle") is a and paths.make("straight") is not b

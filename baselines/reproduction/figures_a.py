@@ -280,12 +280,7 @@ def _inputs_figure(name: str, run: dict[str, Any]):
 
 def run_figures(name: str, run: dict[str, Any]) -> dict[str, Any]:
     """A1's or A2's figures: ``{name}_trajectories/errors/sliding/inputs.png`` → Figure."""
-    return {
-        f"{name}_trajectories.png": _trajectory_figure(name, run),
-        f"{name}_errors.png": _errors_figure(name, run),
-        f"{name}_sliding.png": _sliding_figure(name, run),
-        f"{name}_inputs.png": _inputs_figure(name, run),
-    }
+    return {f"{name}_{kind}.png": figure(name, run) for kind, figure in _RUN_FIGURES.items()}
 
 
 # --- A3 ---------------------------------------------------------------------------------------
@@ -351,48 +346,72 @@ def _a3_inputs(a3: dict[str, Any]):
 
 def a3_figures(a3: dict[str, Any]) -> dict[str, Any]:
     """A3's figures: ``A3_trajectories/errors/sliding/inputs.png`` → Figure."""
-    return {
-        "A3_trajectories.png": _a3_trajectories(a3),
-        "A3_errors.png": _a3_errors(a3),
-        "A3_sliding.png": _a3_sliding(a3),
-        "A3_inputs.png": _a3_inputs(a3),
-    }
+    return {f"A3_{kind}.png": figure(a3) for kind, figure in _A3_FIGURES.items()}
 
 
 # --- the entry points -------------------------------------------------------------------------
+_RUN_FIGURES = {
+    "trajectories": _trajectory_figure,
+    "errors": _errors_figure,
+    "sliding": _sliding_figure,
+    "inputs": _inputs_figure,
+}
+_A3_FIGURES = {
+    "trajectories": _a3_trajectories,
+    "errors": _a3_errors,
+    "sliding": _a3_sliding,
+    "inputs": _a3_inputs,
+}
+
+
+def figure_names(results: dict[str, Any]) -> list[str]:
+    """The file names :func:`plot_paper_a` writes for ``results``, in its order."""
+    names = [name for name in ("A1", "A2", "A3") if name in results]
+    return [f"{name}_{kind}.png" for name in names for kind in _RUN_FIGURES]
+
+
+def draw(file_name: str, results: dict[str, Any]):
+    """The figure ``file_name`` (one of :func:`figure_names`) of ``results`` (a ``Figure``)."""
+    name, kind = file_name.removesuffix(".png").split("_", 1)
+    with _style():
+        if name == "A3":
+            return _A3_FIGURES[kind](results["A3"])
+        return _RUN_FIGURES[kind](name, results[name])
+
+
 def paper_a_figures(results: dict[str, Any]) -> dict[str, Any]:
     """Every figure of a :func:`run_paper_a` result, file name → matplotlib ``Figure``
     (experiments missing from ``results`` are skipped)."""
-    figures: dict[str, Any] = {}
-    with _style():
-        for name in ("A1", "A2"):
-            if name in results:
-                figures.update(run_figures(name, results[name]))
-        if "A3" in results:
-            figures.update(a3_figures(results["A3"]))
-    return figures
+    return {name: draw(name, results) for name in figure_names(results)}
 
 
-def plot_paper_a(results: dict[str, Any], out_dir: str | FilePath) -> list[str]:
+def plot_paper_a(
+    results: dict[str, Any], out_dir: str | FilePath, names: Sequence[str] | None = None
+) -> list[str]:
     """PNG figures (matplotlib, no pyplot state) of a :func:`run_paper_a` result.
 
     Writes ``A1_*`` and ``A2_*`` (trajectories, errors, sliding, inputs) and ``A3_*``
     (trajectories, errors, sliding, inputs of the four variants) into ``out_dir`` (created if
-    missing); returns the paths written. Experiments missing from ``results`` are skipped.
+    missing), or only the file ``names`` given (the reproduction runner draws them in its
+    worker processes); returns the paths written. Experiments missing from ``results`` are
+    skipped.
     """
     out = FilePath(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: list[str] = []
-    with _style():
-        for name, figure in paper_a_figures(results).items():
-            path = out / name
+    for name in figure_names(results) if names is None else names:
+        figure = draw(name, results)
+        path = out / name
+        with _style():
             figure.savefig(path, dpi=DPI)
-            written.append(str(path))
+        written.append(str(path))
     return written
 
 
 __all__ = [
     "a3_figures",
+    "draw",
+    "figure_names",
     "follower_label",
     "merge_time",
     "paper_a_figures",

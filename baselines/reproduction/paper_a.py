@@ -75,7 +75,7 @@ class _Split(Policy):
     action_type = "unicycle"
 
     def __init__(self, parts: Sequence[tuple[Policy, Sequence[int]]]) -> None:
-        self.parts = [(policy, np.asarray(formations, dtype=int)) for policy, formations in parts]
+        self.parts = [(policy, _selector(formations)) for policy, formations in parts]
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         for policy, _ in self.parts:
@@ -99,6 +99,15 @@ class _Split(Policy):
             for key, value in policy.parameters().items():
                 merged.setdefault(key, np.full_like(value, np.nan))[formations] = value[formations]
         return merged
+
+
+def _selector(formations: Sequence[int]) -> slice | np.ndarray:
+    """A slice for a contiguous run of formations (a view, not a copy, every step), else the
+    index array."""
+    index = np.asarray(formations, dtype=int)
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 class _Recorder:
@@ -282,7 +291,8 @@ def _run_dict(
     params = followers.parameters()
     out["parameters"] = {k: v[formation, followers_slice].tolist() for k, v in params.items()}
     for policy, formations in followers.parts:
-        if formation in formations and getattr(policy, "design_details", None):
+        owned = np.arange(formation + 1)[formations]
+        if formation in owned and getattr(policy, "design_details", None):
             out["design"] = {
                 k: v[formation, followers_slice].tolist() for k, v in policy.design_details.items()
             }

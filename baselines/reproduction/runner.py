@@ -8,7 +8,7 @@ import multiprocessing
 import os
 import queue
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -77,29 +77,80 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
     if cold:
         print(COMPILING, flush=True)
     desc = "reproduce (compiling first)" if cold else "reproduce"
-    with (
-        ProcessPoolExecutor(max_workers=jobs) as pool,
-        tqdm(total=total, unit="step", unit_scale=True, desc=desc, mininterval=2.0) as bar,
-    ):
-        futures = [
-            pool.submit(_run_one, paper, key, progress_queue) for key, (paper, _) in plan.items()
-        ]
-        while any(not f.done() for f in futures) or not progress_queue.empty():
-            try:
-                bar.update(progress_queue.get(timeout=0.2))
-                if cold:
-                    bar.set_description("reproduce", refresh=False)
-                    cold = False
-            except queue.Empty:
-                pass
-        for future in futures:
-            key, result = future.result()
-            raw[key] = result
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with tqdm(total=total, unit="step", unit_scale=True, desc=desc, mininterval=2.0) as bar:
+            futures = {
+                key: pool.submit(_run_one, paper, key, progress_queue)
+                for key, (paper, _) in plan.items()
+            }
+            # a paper's figures are drawn in the workers once its experiments are in
+            assembled: dict[str, dict[str, Any]] = {}
+            drawing: dict[str, list[Future]] = {}
+            waiting = list(papers)
+            while any(not f.done() for f in futures.values()) or not progress_queue.empty():
+                try:
+                    bar.update(progress_queue.get(timeout=0.2))
+                    if cold:
+                        bar.set_description("reproduce", refresh=False)
+                        cold = False
+                except queue.Empty:
+                    pass
+                for paper in [p for p in waiting if _done(plan, futures, p)]:
+                    waiting.remove(paper)
+                    raw.update(_collect(plan, futures, paper))
+                    assembled[paper] = _assemble([paper], raw)
+                    drawing[paper] = _submit_figures(pool, paper, assembled[paper], out_dir)
+        for paper in waiting:  # every experiment is done; raise a worker's error here
+            raw.update(_collect(plan, futures, paper))
+            assembled[paper] = _assemble([paper], raw)
+            drawing[paper] = _submit_figures(pool, paper, assembled[paper], out_dir)
+        order = [paper for paper in ("paper-b", "paper-a") if paper in drawing]
+        tasks = [future for paper in order for future in drawing[paper]]
+        figures = [name for future in tqdm(tasks, desc="figures") for name in future.result()]
     manager.shutdown()
-    results = _assemble(papers, raw)
+    results = {key: value for paper in order for key, value in assembled[paper].items()}
+    results["figures"] = [Path(f).name for f in figures]
     results["wall_seconds"] = time.perf_counter() - start
     _write(results, out_dir)
     return results
+
+
+def _done(plan: dict[str, tuple[str, int]], futures: dict[str, Future], paper: str) -> bool:
+    return all(futures[key].done() for key, (owner, _) in plan.items() if owner == paper)
+
+
+def _collect(plan: dict[str, tuple[str, int]], futures: dict[str, Future], paper: str) -> dict:
+    """The results of ``paper``'s experiments (a worker's exception is raised here)."""
+    out = {}
+    for key, (owner, _) in plan.items():
+        if owner == paper:
+            done_key, result = futures[key].result()
+            out[done_key] = result
+    return out
+
+
+def _submit_figures(pool: ProcessPoolExecutor, paper: str, results: dict, out_dir: Path) -> list:
+    """Paper B's figures as one task, paper A's one task per figure (the workers draw them)."""
+    if paper == "paper-b":
+        return [pool.submit(_draw, paper, results, out_dir, None)]
+    from baselines.reproduction import figures_a
+
+    tasks = []
+    for name in figures_a.figure_names(results):
+        needed = {name.split("_", 1)[0]: results[name.split("_", 1)[0]]}
+        tasks.append(pool.submit(_draw, paper, needed, out_dir, [name]))
+    return tasks
+
+
+def _draw(paper: str, results: dict, out_dir: Path, names: list[str] | None) -> list[str]:
+    """(in a worker) Draw and write figures of ``paper``'s ``results``; their paths."""
+    if paper == "paper-b":
+        from baselines.reproduction.figures import plot_paper_b
+
+        return [str(path) for path in plot_paper_b(results, out_dir)]
+    from baselines.reproduction import figures_a
+
+    return figures_a.plot_paper_a(results, out_dir, names)
 
 
 def _assemble(papers: list[str], raw: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -119,15 +170,6 @@ def _assemble(papers: list[str], raw: dict[str, dict[str, Any]]) -> dict[str, An
 
 def _write(results: dict[str, Any], out_dir: Path) -> None:
     from baselines.reproduction import table
-    from baselines.reproduction.figures import plot_paper_b
 
-    figures = []
-    if "B1" in results:
-        figures += plot_paper_b(results, out_dir)
-    if "A1" in results:
-        from baselines.reproduction import paper_a
-
-        figures += paper_a.plot_paper_a(results, out_dir)
-    results["figures"] = [Path(f).name for f in figures]
     (out_dir / "results.json").write_text(json.dumps(results))
     (out_dir / "results.md").write_text(table.markdown(results))

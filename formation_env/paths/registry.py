@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import inspect
+import json
+from collections import OrderedDict
 from typing import Any
 
 from .base import Path
@@ -43,14 +45,38 @@ def _class(name: Any) -> type[Path]:
     return PATHS[name]
 
 
+BUILT_PATHS = 256
+"""How many built paths :func:`make` keeps, least recently used first out."""
+_built: OrderedDict[str, Path] = OrderedDict()
+
+
 def make(spec: str | dict[str, Any] | Path) -> Path:
     """A path from its name, a ``{"name": ..., **kwargs}`` mapping, or a ``Path`` (returned).
 
     Unknown names and unknown keywords raise ``ValueError`` listing the valid ones; bad values
     raise ``ValueError`` naming the field, the value and the allowed range.
+
+    Paths are immutable, so equal specs share one built path (the last :data:`BUILT_PATHS`
+    specs): its lazily built search index and compiled frame are built once per process, not
+    once per pool (an evaluation builds a pool per policy, and its leader law another).
     """
     if isinstance(spec, Path):
         return spec
+    try:
+        key = json.dumps(spec, sort_keys=True, allow_nan=True)
+    except (TypeError, ValueError):  # values json cannot spell (arrays): built, not shared
+        return _build(spec)
+    path = _built.get(key)
+    if path is None:
+        path = _built[key] = _build(spec)
+        if len(_built) > BUILT_PATHS:
+            _built.popitem(last=False)
+    else:
+        _built.move_to_end(key)
+    return path
+
+
+def _build(spec: Any) -> Path:
     if isinstance(spec, str):
         return _class(spec)()
     if not isinstance(spec, dict):
