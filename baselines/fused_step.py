@@ -8,11 +8,13 @@ docs/environment.md, "One control step, and what it costs"). The kernel is calle
 re-optimises all of it, ~35 s more of first compile.
 
 Laws that can run here (``Policy.fused_law``): the leaders ``leader_io`` and ``leader_slip``
-on a path with a compiled frame (``paths/frame.py``), the teammates ``lpsi_io``. Each law's
-bundle holds its constants and its state (the leader's active segment) as the policy's own
-arrays, so the policy stays what its ``act`` would have left. The same compiled functions as
-the policies' ``act`` (path frame, ``_io_torques``, ``leader_compiled.slip_torques``,
-``lpsi_compiled.io_torques``) compute the commands: the fused and the plain steps agree
+on a path with a compiled frame (``paths/frame.py``), the teammates ``lpsi_io`` and
+``lpsi_slip``. Each law's bundle holds its constants and its state (the leader's active
+segment; the slip-sensitive law's previous broadcast and sliding state) as the policy's own
+arrays, so the policy stays what its ``act`` would have left; formations outside ``rows`` keep
+their state. The same compiled functions as the policies' ``act`` (path frame,
+``_io_torques``, ``leader_compiled.slip_torques``, ``lpsi_compiled.io_torques`` and
+``lpsi_compiled.slip_torques``) compute the commands: the fused and the plain steps agree
 bitwise (tests/test_fused_step.py).
 """
 
@@ -27,12 +29,13 @@ from numba import njit
 from baselines.leader import _io_torques
 from baselines.leader_compiled import slip_torques
 from baselines.lpsi_compiled import io_torques
+from baselines.lpsi_compiled import slip_torques as follower_slip_torques
 from formation_env.measure import LOOK_AHEAD
 from formation_env.outcome import observe_and_score
 from formation_env.paths.frame import _frame
 
 LEADER_IO, LEADER_SLIP = 0, 1
-NO_TEAMMATES, LPSI_IO = 0, 1
+NO_TEAMMATES, LPSI_IO, LPSI_SLIP = 0, 1, 2
 
 
 class LeaderLaw(NamedTuple):
@@ -50,12 +53,20 @@ class LeaderLaw(NamedTuple):
 
 
 class TeammateLaw(NamedTuple):
-    """The scripted teammates' law for the fused step (``LPsiIO.fused_law``)."""
+    """The scripted teammates' law for the fused step (``LPsiIO/LPsiSlip.fused_law``)."""
 
-    kind: int  # NO_TEAMMATES or LPSI_IO
+    kind: int  # NO_TEAMMATES, LPSI_IO or LPSI_SLIP
     slots: np.ndarray  # (k,) int64 indices of the scripted followers (0-based)
     model: np.ndarray  # (8,) models.model_row
-    gains: np.ndarray  # lpsi_io (k_p, k_v, min_distance)
+    gains: np.ndarray  # lpsi_io (k_p, k_v, min_distance); lpsi_slip (k_p, k_v, k_i,
+    # traction_damping, min_distance, control_dt, jerk_alpha)
+    # lpsi_slip only (empty otherwise): models.traction_row, the policy's previous broadcast
+    # (B, R, 2) and (B, R), its outer loop's switching gains (4,) and sliding state (B, F, 5)
+    traction: np.ndarray = np.zeros(4)
+    previous_acc: np.ndarray = np.zeros((0, 0, 2))
+    previous_turn: np.ndarray = np.zeros((0, 0))
+    switching: np.ndarray = np.zeros(4)
+    sliding: np.ndarray = np.zeros((0, 0, 5))
 
 
 NO_TEAMMATE_LAW = TeammateLaw(NO_TEAMMATES, np.zeros(0, np.int64), np.zeros(8), np.zeros(3))
@@ -88,15 +99,44 @@ def lead(leader, teammates, motion, errors, parents, desired_distance, desired_b
         if rows[b]:
             leader.segment[b] = segment[b]
             commands[b, 0, 0], commands[b, 0, 1] = torque[b, 0], torque[b, 1]
+    if teammates.kind == NO_TEAMMATES:
+        return
+    t = teammates.gains
     if teammates.kind == LPSI_IO:
-        t = teammates.gains
         follower = io_torques(motion, errors, parents, desired_distance, desired_bearing,
                               teammates.model, t[0], t[1], t[2])  # fmt: skip
-        for b in range(batch):
-            if rows[b]:
-                for j in teammates.slots:
-                    commands[b, 1 + j, 0] = follower[b, j, 0]
-                    commands[b, 1 + j, 1] = follower[b, j, 1]
+    else:
+        follower = _slip_teammates(teammates, motion, errors, parents, desired_distance,
+                                   desired_bearing, rows)  # fmt: skip
+    for b in range(batch):
+        if rows[b]:
+            for j in teammates.slots:
+                commands[b, 1 + j, 0] = follower[b, j, 0]
+                commands[b, 1 + j, 1] = follower[b, j, 1]
+
+
+@njit(cache=True)
+def _slip_teammates(teammates, motion, errors, parents, desired_distance, desired_bearing,
+                    rows):  # fmt: skip
+    """``lpsi_slip``'s torques (B, F, 2); its state advances in the formations ``rows`` only."""
+    t = teammates.gains
+    acc, turn, sliding = teammates.previous_acc, teammates.previous_turn, teammates.sliding
+    every = True
+    for b in range(rows.size):
+        every = every and rows[b]
+    kept_acc, kept_turn, kept_sliding = acc, turn, sliding
+    if not every:
+        kept_acc, kept_turn, kept_sliding = acc.copy(), turn.copy(), sliding.copy()
+    follower = follower_slip_torques(
+        motion, errors, parents, desired_distance, desired_bearing, teammates.model,
+        teammates.traction, t[0:3], t[3], t[4], t[5], acc, turn, teammates.switching, sliding,
+        t[6],
+    )  # fmt: skip
+    if not every:
+        for b in range(rows.size):
+            if not rows[b]:
+                acc[b], turn[b], sliding[b] = kept_acc[b], kept_turn[b], kept_sliding[b]
+    return follower
 
 
 @njit(cache=True)

@@ -221,6 +221,26 @@ class LPsiSlip(_LPsiDynamic):
             self._jerk_alpha(view),
         )  # fmt: skip
 
+    def fused_law(self, view: FormationView, slots: np.ndarray) -> Any:
+        """This law for the env's fused step, driving the followers ``slots`` (0-based), with
+        this policy's own state arrays: ``baselines.fused_step.TeammateLaw``; None for the
+        variants (estimated μ, the robust loop) and subclasses, which run their own ``act``."""
+        from baselines import fused_step
+
+        if type(self) is not LPsiSlip:
+            return None
+        if self._previous is None or self._previous[0].shape != view.look_ahead.shape:
+            self.reset(view)
+        gains = rate_matched_gains(view.control_dt) if self._given_gains is None else self.gains
+        self.gains = gains  # as act leaves it
+        law = np.array([*gains, self.traction_damping, self.min_distance, view.control_dt,
+                        self._jerk_alpha(view)], dtype=float)  # fmt: skip
+        return fused_step.TeammateLaw(
+            fused_step.LPSI_SLIP, np.array(slots, dtype=np.int64), models.model_row(view.robot),
+            law, models.traction_row(view.traction), self._previous[0], self._previous[1],
+            self._switching, self._sliding,
+        )  # fmt: skip
+
     def _jerk_alpha(self, view: FormationView) -> float:
         """T/(T_f + T): the gain of the low-pass on the leader's broadcast (1: none)."""
         time_constant = self.jerk_filter

@@ -9,18 +9,21 @@ from formation_env import get_scenario
 from formation_env.episode import EnvConfig, FormationEpisodes
 
 
-def _episodes(fused, name, batch, learners, changes, config):
+def _episodes(fused, name, batch, learners, changes, config, teammates="lpsi_io"):
     scenario = get_scenario(name).replace(**changes)
     episodes = FormationEpisodes(scenario, batch, EnvConfig(**config), learners=learners,
-                                 teammates="lpsi_io" if learners else None)  # fmt: skip
+                                 teammates=teammates if learners else None)  # fmt: skip
     if not fused:  # the plain route, as without compiled scripted laws
         object.__setattr__(episodes, "_fusable", False)
     return episodes
 
 
-def _run(fused, name, batch, learners=None, changes=None, config=None, steps=160):
+def _run(fused, name, batch, learners=None, changes=None, config=None, steps=160,
+         teammates="lpsi_io", jerk_filter=None):  # fmt: skip
     """The step results of a run with random actions and partial resets."""
-    episodes = _episodes(fused, name, batch, learners, changes or {}, config or {})
+    episodes = _episodes(fused, name, batch, learners, changes or {}, config or {}, teammates)
+    if jerk_filter is not None:
+        episodes.teammates.jerk_filter = jerk_filter
     episodes.reset(seed=3)
     assert (episodes._laws is not None) == fused
     rng = np.random.default_rng(0)
@@ -59,6 +62,31 @@ def test_the_fused_step_equals_the_plain_step(name, batch, learners, changes, co
             np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
     if "episode_length" in changes:
         assert any(r[3].any() for r in plain)  # truncation and its reset were exercised
+
+
+SLIP_TEAMMATES = [
+    ("paper_b_mu03", 3, [0], {"leader_policy": "leader_slip"}, None),
+    ("paper_b_mu07", 1, [1], {}, 0.3),  # the low-pass on the broadcast: filtered state
+    ("random", 40, [0], {}, 0.2),  # the threaded kernel, partial resets keep the others' state
+]
+
+
+@pytest.mark.parametrize("name, batch, learners, changes, jerk_filter", SLIP_TEAMMATES)
+def test_slip_sensitive_teammates_fused_equal_their_plain_act(name, batch, learners, changes,
+                                                              jerk_filter):  # fmt: skip
+    runs = [_run(fused, name, batch, learners, changes, teammates="lpsi_slip",
+                 jerk_filter=jerk_filter) for fused in (True, False)]  # fmt: skip
+    for step, (a, b) in enumerate(zip(*runs, strict=True)):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
+
+
+@pytest.mark.parametrize("teammates", ["lpsi_slip_robust", "lpsi_slip_estimated"])
+def test_the_slip_law_variants_run_their_own_act(teammates):
+    episodes = _episodes(True, "paper_b_mu07", 1, [0], {}, {}, teammates)
+    episodes.reset(seed=0)
+    assert episodes._laws is None
+    assert np.isfinite(episodes.step(np.zeros((1, 1, 2))).rewards).all()
 
 
 def test_the_fused_step_names_a_non_finite_action_and_changes_nothing():
