@@ -87,3 +87,26 @@ def test_evaluate_warns_when_scoring_a_model_on_its_selection_episodes():
         warnings.simplefilter("error")
         result = evaluate([shipped], short, episodes=2, progress=False)  # the default seed
     assert result["seed"] == 20_000
+
+
+def test_worker_processes_give_the_same_evaluation_as_one_process():
+    import agents
+    from train.evaluate import evaluate
+
+    root = Path(__file__).resolve().parents[1]
+    model = str(root / "agents" / "pretrained" / "es_residual_lpsi_kinematic.npz")
+    shipped = agents.load(root / "agents" / "pretrained" / "ppo_unicycle.zip")
+    scenario = get("held_out").replace(episode_length=2.0)
+    policies = ["lpsi_io", model, "itvsmc", shipped, "smc"]
+    runs = [evaluate(policies, scenario, episodes=5, seed=7, progress=False, jobs=jobs)
+            for jobs in (1, 2)]  # fmt: skip
+    one, two = runs
+    assert one["policies"] == two["policies"] == list(two["raw"]) == list(two["summary"])
+    for label in one["policies"]:
+        for name, value in one["raw"][label].items():
+            np.testing.assert_array_equal(value, two["raw"][label][name], err_msg=label)
+    assert one["summary"] == two["summary"]
+    with pytest.raises(ValueError, match="jobs = 0"):
+        evaluate(["lpsi_io"], scenario, episodes=1, progress=False, jobs=0)
+    with pytest.raises(ValueError, match="unknown"):  # a bad name fails before any worker starts
+        evaluate(["lpsi_io", "no_such_law"], scenario, episodes=1, progress=False, jobs=2)

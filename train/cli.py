@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 
@@ -112,6 +113,13 @@ def add_parsers(sub) -> None:
         help="episode seed (default 20000; training selects checkpoints on 10000, its eval_seed)",
     )
     e.add_argument("--out", default="results/evaluation", help="output folder")
+    e.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="worker processes for the baselines named in --policies (saved models run in "
+        "this process meanwhile; default: the cores; 1: everything here, one after another)",
+    )
     e.add_argument(
         "--reference",
         default=None,
@@ -266,7 +274,8 @@ def _evaluate(args: argparse.Namespace) -> int:
                if getattr(args, name, None) is not None}  # fmt: skip
     for name in [s.strip() for s in args.scenarios.split(",") if s.strip()]:
         scenario = get_scenario(name).replace(**changes) if changes else name
-        results = evaluate(policies, scenario, episodes=args.episodes, seed=args.seed)
+        jobs = args.jobs if args.jobs is not None else os.cpu_count() or 1
+        results = evaluate(policies, scenario, episodes=args.episodes, seed=args.seed, jobs=jobs)
         folder = out / results["scenario"] if "," in args.scenarios else out
         folder.mkdir(parents=True, exist_ok=True)
         text = report.markdown(results)

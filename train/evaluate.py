@@ -178,48 +178,154 @@ def evaluate(
     episodes: int = 64,
     seed: int = 20_000,
     progress: bool = True,
+    jobs: int = 1,
 ) -> dict[str, Any]:
     """Evaluate each policy (a baseline name, a saved model's .zip path, or a Policy) on the
     same ``episodes`` episodes of ``scenario``. Returns a JSON-ready dict (``summary`` per
-    policy) and, under ``"raw"``, the per-episode arrays (for figures)."""
+    policy) and, under ``"raw"``, the per-episode arrays (for figures).
+
+    ``jobs`` > 1: the baselines named by string run in up to ``jobs`` worker processes while
+    this process loads and runs the saved models and Policy objects (the same episodes, the
+    same numbers: each policy's run is independent and deterministic)."""
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes = {episodes!r} must be a positive integer")
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
+        raise ValueError(f"jobs = {jobs!r} must be a positive integer")
     base = get_scenario(scenario) if isinstance(scenario, str) else scenario
-    resolved = [agents.resolve(p) if isinstance(p, str) else p for p in policies]
     labels = [p if isinstance(p, str) else p.name for p in policies]
     if len(set(labels)) != len(labels):
         raise ValueError(f"policies must be distinct, got {labels}")
-    for label, policy in zip(labels, resolved, strict=True):  # fail before anything runs
-        policy.check_role("followers", label)
-        policy.check_plant(base.plant, base.name)
-    for label, policy in zip(labels, resolved, strict=True):
-        selected = getattr(policy, "metadata", {}).get("eval_seed")
-        if selected is not None and selected == seed:
-            warnings.warn(
-                f"{label} was selected (best checkpoint) on episodes of seed {seed}: scoring it "
-                "on the same episodes overstates it; pass another --seed",
-                stacklevel=2,
-            )
+    # baselines by name resolve and are checked at once (fail before anything runs); saved
+    # models load below, while the workers (if any) already run the baselines
+    named = {p: agents.resolve(p) for p in policies if isinstance(p, str) and not _is_model_path(p)}
+    _check(named, base, seed)
+    remote = set(named) if jobs > 1 else set()
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(resolved) * base.max_steps, desc="evaluate", unit="step")
-    raw, summary = {}, {}
+        bar = tqdm(total=len(policies) * base.max_steps, desc="evaluate", unit="step")
+    raw: dict[str, dict[str, np.ndarray]] = {}
     try:
-        for label, policy in zip(labels, resolved, strict=True):
-            metrics = run_episodes(policy, base, episodes, seed, bar.update if bar else None)
-            raw[label] = metrics
-            summary[label] = summarize(metrics)
+        with _Workers(remote, base, episodes, seed, jobs, bar) as workers:
+            # the baselines are on their way in the workers while the models load here
+            others = {
+                label: agents.resolve(p) if isinstance(p, str) else p
+                for label, p in zip(labels, policies, strict=True)
+                if label not in named
+            }
+            _check(others, base, seed)
+            resolved = {**named, **others}
+            for label in labels:
+                if label not in remote:
+                    raw[label] = run_episodes(resolved[label], base, episodes, seed,
+                                              bar.update if bar else None)  # fmt: skip
+            raw.update(workers.results())
     finally:
         if bar is not None:
             bar.close()
+    raw = {label: raw[label] for label in labels}
     return {
         "scenario": base.name,
         "episodes": episodes,
         "seed": seed,
         "control_dt": base.sim.control_dt,
         "policies": labels,
-        "summary": summary,
+        "summary": {label: summarize(metrics) for label, metrics in raw.items()},
         "raw": raw,
     }
+
+
+def _is_model_path(name: str) -> bool:
+    """A saved model's path rather than a baseline's name (as :func:`agents.resolve` reads it)."""
+    return name.endswith((".zip", ".npz")) or "/" in name or "\\" in name
+
+
+def _check(resolved: dict[str, Policy], base: Scenario, seed: int) -> None:
+    for label, policy in resolved.items():
+        policy.check_role("followers", label)
+        policy.check_plant(base.plant, base.name)
+    for label, policy in resolved.items():
+        selected = getattr(policy, "metadata", {}).get("eval_seed")
+        if selected is not None and selected == seed:
+            warnings.warn(
+                f"{label} was selected (best checkpoint) on episodes of seed {seed}: scoring it "
+                "on the same episodes overstates it; pass another --seed",
+                stacklevel=3,
+            )
+
+
+def _run_named(name: str, scenario: Scenario, episodes: int, seed: int, queue: Any) -> dict:
+    """(in a worker) :func:`run_episodes` of the baseline ``name``, its progress to ``queue``."""
+    count = 0
+
+    def progress(steps: int) -> None:
+        nonlocal count
+        count += steps
+        if count >= 100:
+            queue.put(count)
+            count = 0
+
+    metrics = run_episodes(agents.resolve(name), scenario, episodes, seed, progress)
+    queue.put(count)
+    return metrics
+
+
+def _one_thread() -> None:
+    """Each worker is one of the parallel parts: its kernel runs on one thread."""
+    import numba
+
+    numba.set_num_threads(1)
+
+
+class _Workers:
+    """The named baselines ``remote`` run in worker processes from entering the block; their
+    progress feeds ``bar`` from a thread; :meth:`results` waits for their metrics."""
+
+    def __init__(self, remote: set[str], scenario: Scenario, episodes: int, seed: int,
+                 jobs: int, bar: Any) -> None:  # fmt: skip
+        self.remote, self.bar = sorted(remote), bar
+        self.arguments = (scenario, episodes, seed)
+        self.jobs = min(jobs, len(remote))
+        self.futures: dict[str, Any] = {}
+
+    def __enter__(self) -> _Workers:
+        if not self.remote:
+            return self
+        import multiprocessing
+        import threading
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.manager = multiprocessing.Manager()
+        self.queue = self.manager.Queue()
+        self.pool = ProcessPoolExecutor(self.jobs, initializer=_one_thread)
+        for name in self.remote:
+            self.futures[name] = self.pool.submit(_run_named, name, *self.arguments, self.queue)
+        self.pumping = threading.Event()
+        self.pump = threading.Thread(target=self._pump, daemon=True)
+        self.pump.start()
+        return self
+
+    def _pump(self) -> None:
+        import queue
+
+        while not self.pumping.is_set():
+            try:
+                steps = self.queue.get(timeout=0.1)
+            except (queue.Empty, OSError, EOFError):
+                continue
+            if self.bar is not None:
+                self.bar.update(steps)
+
+    def results(self) -> dict[str, dict[str, np.ndarray]]:
+        return {name: future.result() for name, future in self.futures.items()}
+
+    def __exit__(self, *error: Any) -> None:
+        if not self.remote:
+            return
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        self.pumping.set()
+        self.pump.join()
+        while self.bar is not None and not self.queue.empty():  # the last reports
+            self.bar.update(self.queue.get())
+        self.manager.shutdown()
