@@ -77,15 +77,9 @@ def load(
     optional blocks), ``normalization`` a ``vecnormalize.pkl`` or ``.npz`` of its observation
     statistics (default: :func:`agents.model_files.find_vecnormalize` — beside the zip or in
     the folders rl_zoo3 writes it to; a warning says when none is found)."""
-    path = Path(path)
-    if path.is_dir() and (path / EXPORTED_NAME).is_file():
-        path = path / EXPORTED_NAME
+    path = saved_model_file(path)
     if path.suffix == ".npz":
         return _load_exported(path, deterministic, options, normalization)
-    if path.suffix != ".zip":
-        path = path.with_suffix(".zip")
-    if not path.exists():
-        raise FileNotFoundError(f"no saved model at {path}")
     info, stats = sidecars(path)
     algo = model_files.algorithm_in_zip(path)
     if info.exists():
@@ -163,10 +157,30 @@ def _load_exported(
         raise ModelFileError(path, str(error)) from None
 
 
+def saved_model_file(path: str | Path) -> Path:
+    """The file :func:`load` reads for ``path``: a folder's exported policy, a .npz, else the
+    .zip (the suffix added); ``FileNotFoundError`` when there is none."""
+    path = Path(path)
+    if path.is_dir() and (path / EXPORTED_NAME).is_file():
+        return path / EXPORTED_NAME
+    if path.suffix != ".npz" and path.suffix != ".zip":
+        path = path.with_suffix(".zip")
+    if not path.exists():
+        kind = "exported" if path.suffix == ".npz" else "saved"
+        raise FileNotFoundError(f"no {kind} model at {path}")
+    return path
+
+
+def is_model_path(name: str) -> bool:
+    """Whether :func:`resolve` reads ``name`` as a saved model's path (ends in .zip or .npz,
+    or has a folder in it) rather than a baseline's name."""
+    return name.endswith((".zip", ".npz")) or "/" in name or "\\" in name
+
+
 def resolve(name: str) -> Policy:
     """A follower policy by baseline name, or a saved model by its path (ends in .zip or
     .npz, or names a folder)."""
-    if name.endswith((".zip", ".npz")) or "/" in name or "\\" in name:
+    if is_model_path(name):
         return load(name)
     import baselines
 
@@ -179,7 +193,9 @@ __all__ = [
     "ModelFileError",
     "Normalization",
     "algorithm_class",
+    "is_model_path",
     "load",
     "resolve",
+    "saved_model_file",
     "save",
 ]

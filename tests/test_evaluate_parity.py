@@ -1,6 +1,7 @@
 """`formation evaluate` scores episodes by the environment's own rules: its per-episode metrics
 equal what the PettingZoo env reports for the same episode and actions."""
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -106,6 +107,25 @@ def test_worker_processes_give_the_same_evaluation_as_one_process():
         for name, value in one["raw"][label].items():
             np.testing.assert_array_equal(value, two["raw"][label][name], err_msg=label)
     assert one["summary"] == two["summary"]
+    # after this process ran the threaded kernel (32 formations and more) the workers still
+    # start (they are spawned, not forked); their warnings reach the caller
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # itvsmc's infeasible-design notice, checked below
+        big = evaluate(["lpsi_io", "itvsmc"], scenario.replace(episode_length=0.2),
+                       episodes=40, seed=1, progress=False, jobs=1)  # fmt: skip
+    with pytest.warns(UserWarning) as caught:
+        again = evaluate(["lpsi_io", "itvsmc"], scenario.replace(episode_length=0.2),
+                         episodes=40, seed=1, progress=False, jobs=2)  # fmt: skip
+    for label in big["policies"]:
+        np.testing.assert_array_equal(big["raw"][label]["reward"], again["raw"][label]["reward"])
+    with warnings.catch_warnings(record=True) as here:
+        warnings.simplefilter("always")
+        evaluate(["itvsmc"], scenario.replace(episode_length=0.2), episodes=40, seed=1,
+                 progress=False, jobs=1)  # fmt: skip
+    assert {str(w.message) for w in here} <= {str(w.message) for w in caught}
+    with pytest.raises(FileNotFoundError, match="no saved model"):  # before any worker starts
+        evaluate(["lpsi_io", "itvsmc", "runs/none.zip"], scenario, episodes=1, progress=False,
+                 jobs=2)  # fmt: skip
     with pytest.raises(ValueError, match="jobs = 0"):
         evaluate(["lpsi_io"], scenario, episodes=1, progress=False, jobs=0)
     with pytest.raises(ValueError, match="unknown"):  # a bad name fails before any worker starts

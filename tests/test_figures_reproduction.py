@@ -165,3 +165,12 @@ def test_paper_b_distortion_names_the_run_off_the_linear_scale():
     assert not any("off the linear scale" in label for label in labels[:2] + labels[3:])
     assert all(ax.get_legend() is None for ax in fig.axes)
     plt.close(fig)
+
+
+def test_the_split_policy_selects_its_formations_by_slice_or_index():
+    from baselines.reproduction.paper_a import _selector
+
+    assert _selector([1, 2, 3]) == slice(1, 4)
+    rows = np.arange(6)
+    for formations in ([0, 2], [-2, -1], [3, 1], [4]):
+        np.testing.assert_array_equal(rows[_selector(formations)], rows[formations])

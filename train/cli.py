@@ -274,7 +274,7 @@ def _evaluate(args: argparse.Namespace) -> int:
                if getattr(args, name, None) is not None}  # fmt: skip
     for name in [s.strip() for s in args.scenarios.split(",") if s.strip()]:
         scenario = get_scenario(name).replace(**changes) if changes else name
-        jobs = args.jobs if args.jobs is not None else os.cpu_count() or 1
+        jobs = args.jobs if args.jobs is not None else len(os.sched_getaffinity(0))
         results = evaluate(policies, scenario, episodes=args.episodes, seed=args.seed, jobs=jobs)
         folder = out / results["scenario"] if "," in args.scenarios else out
         folder.mkdir(parents=True, exist_ok=True)

@@ -24,6 +24,7 @@ Summaries are mean ± 95% CI (Student t over episodes; Wilson interval for the b
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -195,31 +196,37 @@ def evaluate(
     labels = [p if isinstance(p, str) else p.name for p in policies]
     if len(set(labels)) != len(labels):
         raise ValueError(f"policies must be distinct, got {labels}")
-    # baselines by name resolve and are checked at once (fail before anything runs); saved
-    # models load below, while the workers (if any) already run the baselines
-    named = {p: agents.resolve(p) for p in policies if isinstance(p, str) and not _is_model_path(p)}
-    _check(named, base, seed)
-    remote = set(named) if jobs > 1 else set()
+    # baselines by name and Policy objects are checked at once, saved models' files found
+    # (fail before anything runs); the models load below, while the workers (if any) already
+    # run the baselines
+    models = [p for p in policies if isinstance(p, str) and agents.is_model_path(p)]
+    for path in models:
+        agents.saved_model_file(path)
+    ready = {label: agents.resolve(p) if isinstance(p, str) else p
+             for label, p in zip(labels, policies, strict=True) if p not in models}  # fmt: skip
+    _check(ready, base, seed)
+    remote = {p for p in policies if isinstance(p, str) and p not in models} if jobs > 1 else set()
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(policies) * base.max_steps, desc="evaluate", unit="step")
+    lock = threading.Lock()
+
+    def update(steps: int) -> None:  # the workers' progress arrives on another thread
+        with lock:
+            bar.update(steps)
+
     raw: dict[str, dict[str, np.ndarray]] = {}
     try:
-        with _Workers(remote, base, episodes, seed, jobs, bar) as workers:
-            # the baselines are on their way in the workers while the models load here
-            others = {
-                label: agents.resolve(p) if isinstance(p, str) else p
-                for label, p in zip(labels, policies, strict=True)
-                if label not in named
-            }
-            _check(others, base, seed)
-            resolved = {**named, **others}
+        with _Workers(remote, base, episodes, seed, jobs, update if bar else None) as workers:
+            loaded = {path: agents.resolve(path) for path in models}
+            _check(loaded, base, seed)
+            resolved = {**ready, **loaded}
             for label in labels:
                 if label not in remote:
                     raw[label] = run_episodes(resolved[label], base, episodes, seed,
-                                              bar.update if bar else None)  # fmt: skip
+                                              update if bar else None)  # fmt: skip
             raw.update(workers.results())
     finally:
         if bar is not None:
@@ -236,11 +243,6 @@ def evaluate(
     }
 
 
-def _is_model_path(name: str) -> bool:
-    """A saved model's path rather than a baseline's name (as :func:`agents.resolve` reads it)."""
-    return name.endswith((".zip", ".npz")) or "/" in name or "\\" in name
-
-
 def _check(resolved: dict[str, Policy], base: Scenario, seed: int) -> None:
     for label, policy in resolved.items():
         policy.check_role("followers", label)
@@ -255,8 +257,9 @@ def _check(resolved: dict[str, Policy], base: Scenario, seed: int) -> None:
             )
 
 
-def _run_named(name: str, scenario: Scenario, episodes: int, seed: int, queue: Any) -> dict:
-    """(in a worker) :func:`run_episodes` of the baseline ``name``, its progress to ``queue``."""
+def _run_named(name: str, scenario: Scenario, episodes: int, seed: int, queue: Any) -> tuple:
+    """(in a worker) :func:`run_episodes` of the baseline ``name``, its progress to ``queue``;
+    the metrics and the warnings it gave (the main process warns them again)."""
     count = 0
 
     def progress(steps: int) -> None:
@@ -266,9 +269,11 @@ def _run_named(name: str, scenario: Scenario, episodes: int, seed: int, queue: A
             queue.put(count)
             count = 0
 
-    metrics = run_episodes(agents.resolve(name), scenario, episodes, seed, progress)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        metrics = run_episodes(agents.resolve(name), scenario, episodes, seed, progress)
     queue.put(count)
-    return metrics
+    return metrics, [(str(w.message), w.category) for w in caught]
 
 
 def _one_thread() -> None:
@@ -279,12 +284,14 @@ def _one_thread() -> None:
 
 
 class _Workers:
-    """The named baselines ``remote`` run in worker processes from entering the block; their
-    progress feeds ``bar`` from a thread; :meth:`results` waits for their metrics."""
+    """The named baselines ``remote`` run in worker processes (started fresh: a fork of a
+    process whose compiled kernels started OpenMP threads is not safe) from entering the
+    block; their progress feeds ``update`` from a thread; :meth:`results` waits for their
+    metrics. Leaving on an error stops them at once."""
 
     def __init__(self, remote: set[str], scenario: Scenario, episodes: int, seed: int,
-                 jobs: int, bar: Any) -> None:  # fmt: skip
-        self.remote, self.bar = sorted(remote), bar
+                 jobs: int, update: Callable[[int], None] | None) -> None:  # fmt: skip
+        self.remote, self.update = sorted(remote), update
         self.arguments = (scenario, episodes, seed)
         self.jobs = min(jobs, len(remote))
         self.futures: dict[str, Any] = {}
@@ -293,12 +300,12 @@ class _Workers:
         if not self.remote:
             return self
         import multiprocessing
-        import threading
         from concurrent.futures import ProcessPoolExecutor
 
-        self.manager = multiprocessing.Manager()
+        context = multiprocessing.get_context("spawn")
+        self.manager = context.Manager()
         self.queue = self.manager.Queue()
-        self.pool = ProcessPoolExecutor(self.jobs, initializer=_one_thread)
+        self.pool = ProcessPoolExecutor(self.jobs, mp_context=context, initializer=_one_thread)
         for name in self.remote:
             self.futures[name] = self.pool.submit(_run_named, name, *self.arguments, self.queue)
         self.pumping = threading.Event()
@@ -314,18 +321,26 @@ class _Workers:
                 steps = self.queue.get(timeout=0.1)
             except (queue.Empty, OSError, EOFError):
                 continue
-            if self.bar is not None:
-                self.bar.update(steps)
+            if self.update is not None:
+                self.update(steps)
 
     def results(self) -> dict[str, dict[str, np.ndarray]]:
-        return {name: future.result() for name, future in self.futures.items()}
+        out = {}
+        for name, future in self.futures.items():
+            out[name], caught = future.result()
+            for message, category in caught:
+                warnings.warn(message, category, stacklevel=4)
+        return out
 
-    def __exit__(self, *error: Any) -> None:
+    def __exit__(self, error_type: Any, *error: Any) -> None:
         if not self.remote:
             return
+        if error_type is not None:  # do not wait for the running baselines
+            for process in list(getattr(self.pool, "_processes", {}).values()):
+                process.terminate()
         self.pool.shutdown(wait=True, cancel_futures=True)
         self.pumping.set()
         self.pump.join()
-        while self.bar is not None and not self.queue.empty():  # the last reports
-            self.bar.update(self.queue.get())
+        while self.update is not None and not self.queue.empty():  # the last reports
+            self.update(self.queue.get())
         self.manager.shutdown()

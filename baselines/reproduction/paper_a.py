@@ -76,6 +76,7 @@ class _Split(Policy):
 
     def __init__(self, parts: Sequence[tuple[Policy, Sequence[int]]]) -> None:
         self.parts = [(policy, _selector(formations)) for policy, formations in parts]
+        self.members = [set(np.asarray(formations, dtype=int).tolist()) for _, formations in parts]
 
     def reset(self, view: FormationView, mask: np.ndarray | None = None) -> None:
         for policy, _ in self.parts:
@@ -105,7 +106,7 @@ def _selector(formations: Sequence[int]) -> slice | np.ndarray:
     """A slice for a contiguous run of formations (a view, not a copy, every step), else the
     index array."""
     index = np.asarray(formations, dtype=int)
-    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+    if index.size and index[0] >= 0 and np.array_equal(index, index[0] + np.arange(index.size)):
         return slice(int(index[0]), int(index[0]) + index.size)
     return index
 
@@ -290,9 +291,8 @@ def _run_dict(
     out["path"] = {"x": path_samples[:, 0].tolist(), "y": path_samples[:, 1].tolist()}
     params = followers.parameters()
     out["parameters"] = {k: v[formation, followers_slice].tolist() for k, v in params.items()}
-    for policy, formations in followers.parts:
-        owned = np.arange(formation + 1)[formations]
-        if formation in owned and getattr(policy, "design_details", None):
+    for (policy, _), members in zip(followers.parts, followers.members, strict=True):
+        if formation in members and getattr(policy, "design_details", None):
             out["design"] = {
                 k: v[formation, followers_slice].tolist() for k, v in policy.design_details.items()
             }

@@ -8,7 +8,9 @@ import multiprocessing
 import os
 import queue
 import time
+from collections.abc import Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +79,7 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
     if cold:
         print(COMPILING, flush=True)
     desc = "reproduce (compiling first)" if cold else "reproduce"
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs) as pool, _shut(manager):
         with tqdm(total=total, unit="step", unit_scale=True, desc=desc, mininterval=2.0) as bar:
             futures = {
                 key: pool.submit(_run_one, paper, key, progress_queue)
@@ -107,12 +109,20 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
         order = [paper for paper in ("paper-b", "paper-a") if paper in drawing]
         tasks = [future for paper in order for future in drawing[paper]]
         figures = [name for future in tqdm(tasks, desc="figures") for name in future.result()]
-    manager.shutdown()
     results = {key: value for paper in order for key, value in assembled[paper].items()}
     results["figures"] = [Path(f).name for f in figures]
     results["wall_seconds"] = time.perf_counter() - start
     _write(results, out_dir)
     return results
+
+
+@contextmanager
+def _shut(manager: Any) -> Iterator[None]:
+    """The progress queue's manager process ends with the block, an error included."""
+    try:
+        yield
+    finally:
+        manager.shutdown()
 
 
 def _done(plan: dict[str, tuple[str, int]], futures: dict[str, Future], paper: str) -> bool:

@@ -45,7 +45,7 @@ def _class(name: Any) -> type[Path]:
     return PATHS[name]
 
 
-BUILT_PATHS = 256
+BUILT_PATHS = 64
 """How many built paths :func:`make` keeps, least recently used first out."""
 _built: OrderedDict[str, Path] = OrderedDict()
 
@@ -57,8 +57,8 @@ def make(spec: str | dict[str, Any] | Path) -> Path:
     raise ``ValueError`` naming the field, the value and the allowed range.
 
     Paths are immutable, so equal specs share one built path (the last :data:`BUILT_PATHS`
-    specs): its lazily built search index and compiled frame are built once per process, not
-    once per pool (an evaluation builds a pool per policy, and its leader law another).
+    specs): its lazily built closest-point search index is built once per process, not once
+    per pool (an evaluation builds a pool per policy, and its leader law another).
     """
     if isinstance(spec, Path):
         return spec
