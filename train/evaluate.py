@@ -206,6 +206,8 @@ def evaluate(
              for label, p in zip(labels, policies, strict=True) if p not in models}  # fmt: skip
     _check(ready, base, seed)
     remote = {p for p in policies if isinstance(p, str) and p not in models} if jobs > 1 else set()
+    if len(remote) == len(policies) == 1:  # one baseline alone: a worker would only add its start
+        remote = set()
     bar = None
     if progress:
         from tqdm.auto import tqdm
