@@ -8,40 +8,45 @@ docs/environment.md, "One control step, and what it costs"). The kernel is calle
 re-optimises all of it, ~35 s more of first compile.
 
 Laws that can run here (``Policy.fused_law``): the leaders ``leader_io`` and ``leader_slip``
-on a path with a compiled frame (``paths/frame.py``), the teammates ``lpsi_io`` and
-``lpsi_slip``. Each law's bundle holds its constants and its state (the leader's active
+on a path with a compiled frame (``paths/frame.py``) and ``kanayama`` on sinusoids (its time
+reference compiled, ``paths/sinusoid.py``), the teammates ``lpsi_io``, ``lpsi_slip`` and
+``lpsi_kinematic``. Each law's bundle holds its constants and its state (the leader's active
 segment; the slip-sensitive law's previous broadcast and sliding state) as the policy's own
 arrays, so the policy stays what its ``act`` would have left; formations outside ``rows`` keep
 their state. The same compiled functions as the policies' ``act`` (path frame,
-``_io_torques``, ``leader_compiled.slip_torques``, ``lpsi_compiled.io_torques`` and
-``lpsi_compiled.slip_torques``) compute the commands: the fused and the plain steps agree
-bitwise (tests/test_fused_step.py).
+``_io_torques``, ``leader_compiled.slip_torques``, ``kanayama._tracking_commands``,
+``lpsi_compiled.io_torques``, ``slip_torques`` and ``kinematic_commands``) compute the
+commands: the fused and the plain steps agree bitwise (tests/test_fused_step.py).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from baselines.kanayama import _tracking_commands
 from baselines.leader import _io_torques
 from baselines.leader_compiled import slip_torques
-from baselines.lpsi_compiled import io_torques
+from baselines.lpsi_compiled import io_torques, kinematic_commands
 from baselines.lpsi_compiled import slip_torques as follower_slip_torques
 from formation_env.measure import LOOK_AHEAD
 from formation_env.outcome import observe_and_score
 from formation_env.paths.frame import _frame
+from formation_env.paths.sinusoid import sinusoid_references
 
-LEADER_IO, LEADER_SLIP = 0, 1
-NO_TEAMMATES, LPSI_IO, LPSI_SLIP = 0, 1, 2
+LEADER_IO, LEADER_SLIP, KANAYAMA = 0, 1, 2
+NO_TEAMMATES, LPSI_IO, LPSI_SLIP, LPSI_KINEMATIC = 0, 1, 2, 3
 
 
 class LeaderLaw(NamedTuple):
-    """A path-following leader's law for the fused step (``LeaderIO/LeaderSlip.fused_law``)."""
+    """The scripted leader's law for the fused step (``LeaderIO/LeaderSlip/Kanayama
+    .fused_law``)."""
 
-    kind: int  # LEADER_IO or LEADER_SLIP
+    kind: int  # LEADER_IO, LEADER_SLIP or KANAYAMA
     frame: tuple  # the CompiledFrame's arrays, in the order of paths.frame._frame
     segment: np.ndarray  # (B,) int64, the policy's active segments (advanced in place)
     path_index: np.ndarray  # (B,) the simulator's path_index (replaced at reset: rebuild)
@@ -49,7 +54,13 @@ class LeaderLaw(NamedTuple):
     model: np.ndarray  # (8,) models.model_row
     traction: np.ndarray  # (4,) models.traction_row
     gains: np.ndarray  # leader_io (k_p, k_v, k_s, min_alignment); leader_slip (k_p, k_v,
-    # k_i, k_0, k_1, traction_damping, min_alignment)
+    # k_i, k_0, k_1, traction_damping, min_alignment); kanayama (k_x, k_y, k_θ, v_min, v_max,
+    # ω_max, offset, control_dt)
+    # kanayama only (empty otherwise): the sinusoids' reference rows (P, 6) and the policy's
+    # last_error (B, 3) and last_command (B, 2)
+    references: np.ndarray = np.zeros((0, 6))
+    error: np.ndarray = np.zeros((0, 3))
+    unclipped: np.ndarray = np.zeros((0, 2))
 
 
 class TeammateLaw(NamedTuple):
@@ -69,15 +80,51 @@ class TeammateLaw(NamedTuple):
     sliding: np.ndarray = np.zeros((0, 0, 5))
 
 
+@functools.lru_cache(maxsize=1)
+def no_frame() -> tuple:
+    """A path frame's arrays for the laws that read none (``kanayama``): a straight line's,
+    so that every LeaderLaw has the same compiled type."""
+    from formation_env.paths import PathPool
+
+    return PathPool(["straight"]).compiled_frame().arrays
+
+
 NO_TEAMMATE_LAW = TeammateLaw(NO_TEAMMATES, np.zeros(0, np.int64), np.zeros(8), np.zeros(3))
 
 
 @njit(cache=True)
-def lead(leader, teammates, motion, errors, parents, desired_distance, desired_bearing, rows,
-         commands):  # fmt: skip
+def lead(leader, teammates, motion, errors, parents, desired_distance, desired_bearing, steps,
+         rows, commands):  # fmt: skip
     """The scripted laws on a measurement, for the formations where ``rows`` (B,) is True:
     the leader's command into ``commands[:, 0]`` (its segment advanced), the teammates' into
     their robots' slots; other rows keep their commands and segments."""
+    batch = motion.shape[0]
+    if leader.kind == KANAYAMA:
+        _track(leader, motion, steps, rows, commands)
+    else:
+        _follow_path(leader, motion, rows, commands)
+    if teammates.kind == NO_TEAMMATES:
+        return
+    t = teammates.gains
+    if teammates.kind == LPSI_IO:
+        follower = io_torques(motion, errors, parents, desired_distance, desired_bearing,
+                              teammates.model, t[0], t[1], t[2])  # fmt: skip
+    elif teammates.kind == LPSI_KINEMATIC:
+        follower = kinematic_commands(motion, errors, parents, desired_distance,
+                                      desired_bearing, t[2], t[0], t[1])  # fmt: skip
+    else:
+        follower = _slip_teammates(teammates, motion, errors, parents, desired_distance,
+                                   desired_bearing, rows)  # fmt: skip
+    for b in range(batch):
+        if rows[b]:
+            for j in teammates.slots:
+                commands[b, 1 + j, 0] = follower[b, j, 0]
+                commands[b, 1 + j, 1] = follower[b, j, 1]
+
+
+@njit(cache=True)
+def _follow_path(leader, motion, rows, commands):
+    """A path-following leader's torques (``leader_io``, ``leader_slip``) on its path frame."""
     batch = motion.shape[0]
     points = np.empty((batch, 2))
     for b in range(batch):
@@ -99,20 +146,28 @@ def lead(leader, teammates, motion, errors, parents, desired_distance, desired_b
         if rows[b]:
             leader.segment[b] = segment[b]
             commands[b, 0, 0], commands[b, 0, 1] = torque[b, 0], torque[b, 1]
-    if teammates.kind == NO_TEAMMATES:
-        return
-    t = teammates.gains
-    if teammates.kind == LPSI_IO:
-        follower = io_torques(motion, errors, parents, desired_distance, desired_bearing,
-                              teammates.model, t[0], t[1], t[2])  # fmt: skip
-    else:
-        follower = _slip_teammates(teammates, motion, errors, parents, desired_distance,
-                                   desired_bearing, rows)  # fmt: skip
+
+
+@njit(cache=True)
+def _track(leader, motion, steps, rows, commands):
+    """``kanayama``'s (v, ω) on the sinusoids' time reference at each formation's time
+    (steps × control_dt, as the simulator counts it); its last_error and last_command
+    written for ``rows``."""
+    batch = motion.shape[0]
+    g = leader.gains
+    times = np.empty(batch)
+    for b in range(batch):
+        times[b] = steps[b] * g[7]
+    reference = np.empty((batch, 5))
+    sinusoid_references(times, leader.path_index, leader.references, reference)
+    error, unclipped, command = np.empty((batch, 3)), np.empty((batch, 2)), np.empty((batch, 1, 2))
+    _tracking_commands(motion, reference, (g[0], g[1], g[2]), g[6], (g[3], g[4], g[5]), error,
+                       unclipped, command)  # fmt: skip
     for b in range(batch):
         if rows[b]:
-            for j in teammates.slots:
-                commands[b, 1 + j, 0] = follower[b, j, 0]
-                commands[b, 1 + j, 1] = follower[b, j, 1]
+            leader.error[b] = error[b]
+            leader.unclipped[b] = unclipped[b]
+            commands[b, 0, 0], commands[b, 0, 1] = command[b, 0, 0], command[b, 0, 1]
 
 
 @njit(cache=True)
@@ -170,7 +225,7 @@ def score_and_lead(sim, motion, errors, options, observe, learners, actions, lim
     observe_and_score(sim, motion, errors, options, observe, learners, actions, limits, reward,
                       out)  # fmt: skip
     lead(leader, teammates, motion, errors, sim.parents, sim.desired_distance,
-         sim.desired_bearing, rows, commands)  # fmt: skip
+         sim.desired_bearing, sim.steps, rows, commands)  # fmt: skip
     for b in range(flags.shape[1]):
         flags[0, b] = out.code[b] > 0
         flags[1, b] = sim.steps[b] >= max_steps

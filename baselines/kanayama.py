@@ -114,6 +114,34 @@ class Kanayama(Policy):
                 "constructor, or assign the path attribute before reset"
             )
 
+    def fused_law(self, view: FormationView) -> Any:
+        """This law for the env's fused step (``baselines.fused_step.LeaderLaw``), or None when
+        a path of the family is not a sinusoid (its reference has no compiled form) or a
+        subclass replaced ``act``. On that route ``last_error`` and ``last_command`` are
+        filled in place at every step."""
+        from baselines import fused_step
+
+        if type(self).act is not Kanayama.act:
+            return None  # (a subclass with its own act runs that act)
+        if self.path is None:
+            self.reset(view)  # says what is missing
+        if not isinstance(self.path, PathPool):
+            self.path = PathPool([self.path])
+        references = self.path._sinusoids
+        if references is None:
+            return None
+        batch = view.batch_size
+        if self.last_error is None or self.last_error.shape != (batch, 3):
+            self.last_error, self.last_command = np.zeros((batch, 3)), np.zeros((batch, 2))
+        offset = view.robot.com_offset if view.plant != "kinematic" else 0.0
+        gains = np.array([*self.gains, self.min_speed, self.max_speed, self.max_turn_rate,
+                          offset, view.control_dt])  # fmt: skip
+        return fused_step.LeaderLaw(
+            fused_step.KANAYAMA, fused_step.no_frame(), np.zeros(batch, np.int64),
+            view.path_index, view.leader_speed, np.zeros(8), np.zeros(4), gains, references,
+            self.last_error, self.last_command,
+        )  # fmt: skip
+
     def act(self, view: FormationView) -> np.ndarray:
         """(B, 1, 2) leader command (v m/s, ω rad/s), clipped to the leader bounds."""
         if self.path is None:

@@ -45,6 +45,18 @@ class LPsiKinematic(Policy):
         _check_positive("lpsi_kinematic", distance_gain=distance_gain, bearing_gain=bearing_gain)
         self.gains = np.array([distance_gain, bearing_gain])
 
+    def fused_law(self, view: FormationView, slots: np.ndarray) -> Any:
+        """This law for the env's fused step, driving the followers ``slots`` (0-based):
+        ``baselines.fused_step.TeammateLaw``; None when a subclass replaced ``act``."""
+        from baselines import fused_step
+
+        if type(self).act is not LPsiKinematic.act:
+            return None
+        gains = np.array([self.gains[0], self.gains[1], float(view.offset)])
+        return fused_step.TeammateLaw(
+            fused_step.LPSI_KINEMATIC, np.array(slots, dtype=np.int64), np.zeros(8), gains
+        )
+
     def act(self, view: FormationView) -> np.ndarray:
         """G⁻¹(ν − F), compiled (baselines/lpsi_compiled.py; the numpy form of the law is the
         reference in tests/test_lpsi_compiled.py)."""

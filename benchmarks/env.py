@@ -7,8 +7,8 @@ Usage: python benchmarks/env.py [--repeats 5] [--json]
   physics, the compiled outcome with the scripted leader's law, the rest of the episodes'
   step, the PettingZoo face (dicts, infos);
 - gymnasium.make("formation_env/Follower-v0"), slip plant, one learner and a scripted
-  `lpsi_io` teammate, then an `lpsi_slip` teammate (with the slip-sensitive `leader_slip`):
-  steps/s;
+  `lpsi_io` teammate, then an `lpsi_slip` teammate (with the slip-sensitive `leader_slip`),
+  then the kinematic plant of paper A (`kanayama` leader, `lpsi_kinematic` teammates): steps/s;
 - PettingZoo's own performance_benchmark on the AEC env;
 - make_vec_env, slip plant, 4096 formations x 2 followers: follower-steps/s;
 - one rgb_array frame at 600x600.
@@ -111,7 +111,8 @@ def _single(steps: int, teammates: str = "lpsi_io") -> float:
     import formation_env  # noqa: F401 (registers Follower-v0)
 
     leader = {"leader_policy": "leader_slip"} if teammates == "lpsi_slip" else {}
-    env = gymnasium.make("formation_env/Follower-v0", scenario="paper_b_mu07",
+    scenario = "paper_a_case1" if teammates == "lpsi_kinematic" else "paper_b_mu07"
+    env = gymnasium.make("formation_env/Follower-v0", scenario=scenario,
                          teammates=teammates, formation_broken_distance=None, **leader,
                          **FAST)  # fmt: skip
     env.reset(seed=0)
@@ -168,6 +169,11 @@ def main() -> None:
     print(f"Follower-v0 slip, 1 learner + scripted lpsi_io teammate: {single:,.0f} steps/s")
     slip = statistics.median(_single(2000, "lpsi_slip") for _ in range(args.repeats))
     print(f"Follower-v0 slip, 1 learner + scripted lpsi_slip teammate: {slip:,.0f} steps/s")
+    kinematic = statistics.median(_single(2000, "lpsi_kinematic") for _ in range(args.repeats))
+    print(
+        f"Follower-v0 kinematic (paper A case 1, kanayama leader), 1 learner + 2 scripted "
+        f"lpsi_kinematic teammates: {kinematic:,.0f} steps/s"
+    )
     from pettingzoo.test import performance_benchmark
 
     from formation_env import env
@@ -184,6 +190,7 @@ def main() -> None:
             "parallel_env_split_us": {p: round(micro[p], 2) for p in PARTS},
             "follower_v0_steps_per_s": round(single, 1),
             "follower_v0_lpsi_slip_steps_per_s": round(slip, 1),
+            "follower_v0_kinematic_steps_per_s": round(kinematic, 1),
             "vec_env_4096_follower_steps_per_s": round(vec, 1),
             "rgb_array_frame_ms": round(frame, 3),
         }))  # fmt: skip

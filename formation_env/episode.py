@@ -490,7 +490,7 @@ class FormationEpisodes:
         measure.measure(self.sim.arrays, motion, errors)  # the view's values
         self._fused_step.lead(
             *self._laws, motion, errors, view.parents, view.desired_distance,
-            view.desired_bearing, rows, self._next,
+            view.desired_bearing, self.sim.arrays.steps, rows, self._next,
         )  # fmt: skip
 
     _FIXED = frozenset(

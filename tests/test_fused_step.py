@@ -35,7 +35,7 @@ def _run(fused, name, batch, learners=None, changes=None, config=None, steps=160
         results.append((result.observations, result.rewards, result.terminated, result.truncated,
                         info["procrustes"], info["distance_error"], info["reward_terms"].array,
                         info["termination"], info["time"], episodes.sim.state.copy(),
-                        episodes.leader.segment.copy()))  # fmt: skip
+                        getattr(episodes.leader, "segment", np.zeros(0)).copy()))  # fmt: skip
         done = result.terminated | result.truncated
         if i % 37 == 20:
             done[::2] = True  # a partial reset
@@ -81,6 +81,35 @@ def test_slip_sensitive_teammates_fused_equal_their_plain_act(name, batch, learn
             np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
 
 
+KINEMATIC = [
+    ("paper_a_case1", 1, None),  # parallel_env: kanayama, every follower learns
+    ("paper_a_case2", 3, [1]),  # Follower-v0: lpsi_kinematic teammates, partial resets
+    ("paper_a_case1", 40, [0, 2]),  # the threaded kernel
+]
+
+
+@pytest.mark.parametrize("name, batch, learners", KINEMATIC)
+def test_the_kinematic_plant_fused_equals_its_plain_step(name, batch, learners):
+    runs = [_run(fused, name, batch, learners, teammates="lpsi_kinematic")
+            for fused in (True, False)]  # fmt: skip
+    for step, (a, b) in enumerate(zip(*runs, strict=True)):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
+
+
+def test_kanayama_on_the_fused_route_keeps_its_last_error_and_command():
+    episodes = _episodes(True, "paper_a_case1", 2, None, {}, {})
+    episodes.reset(seed=0)
+    assert episodes._laws is not None
+    episodes.step(np.zeros((2, episodes.num_followers, 2)))
+    leader = episodes.leader
+    error, command = leader.last_error.copy(), leader.last_command.copy()
+    plain = type(leader)(scenario=episodes.scenario)
+    plain.act(episodes.view)  # the law on the same measurement: the next step's command
+    np.testing.assert_array_equal(error, plain.last_error)
+    np.testing.assert_array_equal(command, plain.last_command)
+
+
 @pytest.mark.parametrize("teammates", ["lpsi_slip_robust", "lpsi_slip_estimated"])
 def test_the_slip_law_variants_run_their_own_act(teammates):
     episodes = _episodes(True, "paper_b_mu07", 1, [0], {}, {}, teammates)
@@ -107,7 +136,7 @@ def test_the_fused_step_names_a_non_finite_action_and_changes_nothing():
 @pytest.mark.parametrize(
     "name, changes, config",
     [
-        ("paper_a_case1", {}, {}),  # kanayama has no fused law
+        ("paper_a_case1", {"path": "circle"}, {}),  # kanayama: no compiled circle reference
         ("paper_b_mu07", {}, {"action_delay": 2}),
         ("paper_b_mu07", {}, {"residual": "lpsi_io"}),
     ],
