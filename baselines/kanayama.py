@@ -127,7 +127,7 @@ class Kanayama(Policy):
             self.reset(view)  # says what is missing
         if not isinstance(self.path, PathPool):
             self.path = PathPool([self.path])
-        references = self.path._sinusoids
+        references = self.path.sinusoid_rows
         if references is None:
             return None
         batch = view.batch_size

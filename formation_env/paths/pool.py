@@ -101,6 +101,12 @@ class PathPool:
         sinusoid_references(times, np.asarray(index, dtype=np.int64), self._sinusoids, out)
         return out
 
+    @property
+    def sinusoid_rows(self) -> np.ndarray | None:
+        """(P, 6) the rows :func:`~formation_env.paths.sinusoid.sinusoid_references` reads when
+        every path of the pool is a sinusoid (the compiled time reference), else None."""
+        return self._sinusoids
+
     def compiled_frame(self) -> compiled.CompiledFrame | None:
         """The family's compiled frame (``frame.py``), or None when a path kind has none."""
         if self._compiled is None and compiled.supports(self.paths):
