@@ -12,11 +12,47 @@ The contract: every later call passes arguments of the SAME numba types as the f
 dtypes, dimensions, layouts, read-only flags, tuple structure). The env builds every argument
 itself (fresh buffers from one allocator, the simulator's own bundle), so this holds by
 construction; calling it with other types is undefined — use the dispatcher for that.
+
+Its first call also takes a lock that other processes share (:func:`compile_lock`), so that
+worker processes started together compile such a function once: the first compiles and
+writes numba's cache, the others wait and then load it.
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
+
+
+@contextlib.contextmanager
+def compile_lock(dispatcher: Any) -> Iterator[None]:
+    """An exclusive lock (``fcntl.flock``) on ``__pycache__/<name>.compile.lock`` beside the
+    function's source, held while this process compiles (or loads) ``dispatcher`` for the
+    first time; no lock where there is no ``fcntl`` or the folder is not writable."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: compile without waiting for others
+        yield
+        return
+    if getattr(dispatcher, "overloads", None):  # compiled here already: nothing to wait for
+        yield
+        return
+    function = getattr(dispatcher, "py_func", None)
+    try:
+        folder = Path(function.__code__.co_filename).parent / "__pycache__"
+        folder.mkdir(exist_ok=True)
+        handle = open(folder / f"{function.__qualname__}.compile.lock", "w")  # noqa: SIM115
+    except (AttributeError, OSError):
+        yield
+        return
+    with handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 class FixedTypes:
@@ -30,7 +66,8 @@ class FixedTypes:
     def __call__(self, *args: Any) -> Any:
         if self._entry is not None:
             return self._entry(*args)
-        result = self.dispatcher(*args)
+        with compile_lock(self.dispatcher):
+            result = self.dispatcher(*args)
         signature = tuple(self.dispatcher.typeof_pyval(a) for a in args)
         self._entry = self.dispatcher.overloads[signature].entry_point
         return result

@@ -81,10 +81,15 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
     desc = "reproduce (compiling first)" if cold else "reproduce"
     with ProcessPoolExecutor(max_workers=jobs) as pool, _shut(manager):
         with tqdm(total=total, unit="step", unit_scale=True, desc=desc, mininterval=2.0) as bar:
-            futures = {
-                key: pool.submit(_run_one, paper, key, progress_queue)
-                for key, (paper, _) in plan.items()
-            }
+            order = list(plan)
+            if cold and papers == ["paper-b"] and jobs > 1:
+                # paper B's runs share one kernel: one worker compiles it from the start while
+                # the others compile the laws of their runs (B4's, the most, first) and then
+                # wait for its cache (formation_env.compiled_call.compile_lock)
+                pool.submit(_compile_kernel)
+                order = order[::-1]
+            futures = {key: pool.submit(_run_one, plan[key][0], key, progress_queue)
+                       for key in order}  # fmt: skip
             # a paper's figures are drawn in the workers once its experiments are in
             assembled: dict[str, dict[str, Any]] = {}
             drawing: dict[str, list[Future]] = {}
@@ -114,6 +119,19 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
     results["wall_seconds"] = time.perf_counter() - start
     _write(results, out_dir)
     return results
+
+
+def _compile_kernel() -> None:
+    """(in a worker) Compile the physics kernel of paper B's runs (one control step of B2)."""
+    import numpy as np
+
+    from formation_env import get_scenario
+    from formation_env.sim import BatchSim
+
+    scenario = get_scenario("paper_b_mu07")
+    sim = BatchSim(scenario, 1, seed=0)
+    sim.reset()
+    sim.step(np.zeros((1, scenario.num_robots, 2)))
 
 
 @contextmanager
