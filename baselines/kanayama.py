@@ -66,7 +66,10 @@ class Kanayama(Policy):
         max_turn_rate: the turn-rate clip |ω| ≤ max_turn_rate (rad/s), > 0.
 
     After each ``act`` the attribute ``last_error`` holds the (B, 3) robot-frame error
-    (e_x m, e_y m, e_θ rad) and ``last_command`` the (B, 2) command before clipping.
+    (e_x m, e_y m, e_θ rad) and ``last_command`` the (B, 2) command before clipping. In the
+    env's fused step (:meth:`fused_law`) the law acts at the end of each step, on the new
+    measurement: the two arrays then hold the values behind the NEXT step's command, and are
+    the same arrays filled in place (copy them to keep a history).
     """
 
     name = "kanayama"

@@ -29,30 +29,45 @@ from typing import Any
 @contextlib.contextmanager
 def compile_lock(dispatcher: Any) -> Iterator[None]:
     """An exclusive lock (``fcntl.flock``) on ``__pycache__/<name>.compile.lock`` beside the
-    function's source, held while this process compiles (or loads) ``dispatcher`` for the
-    first time; no lock where there is no ``fcntl`` or the folder is not writable."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: compile without waiting for others
-        yield
-        return
-    if getattr(dispatcher, "overloads", None):  # compiled here already: nothing to wait for
-        yield
-        return
-    function = getattr(dispatcher, "py_func", None)
-    try:
-        folder = Path(function.__code__.co_filename).parent / "__pycache__"
-        folder.mkdir(exist_ok=True)
-        handle = open(folder / f"{function.__qualname__}.compile.lock", "w")  # noqa: SIM115
-    except (AttributeError, OSError):
+    function's source file, held while this process compiles (or loads) ``dispatcher`` for the
+    first time; no lock where there is no ``fcntl``, no source file, no writable folder or no
+    flock on its file system."""
+    handle = _lock_file(dispatcher)
+    if handle is None:
         yield
         return
     with handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            import fcntl
+
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        except OSError:  # a file system without flock (some NFS, Lustre): compile unlocked
+            handle = None
         try:
             yield
         finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+            if handle is not None:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _lock_file(dispatcher: Any) -> Any:
+    """The open lock file for ``dispatcher``'s first call, or None (see :func:`compile_lock`)."""
+    try:
+        import fcntl  # noqa: F401 (POSIX only)
+    except ImportError:
+        return None
+    if getattr(dispatcher, "overloads", None):  # compiled here already: nothing to wait for
+        return None
+    function = getattr(dispatcher, "py_func", None)
+    source = Path(getattr(getattr(function, "__code__", None), "co_filename", "") or "")
+    if not source.is_file():  # <stdin>, exec'd code: no folder of its own
+        return None
+    try:
+        folder = source.parent / "__pycache__"
+        folder.mkdir(exist_ok=True)
+        return open(folder / f"{function.__qualname__}.compile.lock", "w")  # noqa: SIM115
+    except OSError:  # a read-only install: no lock
+        return None
 
 
 class FixedTypes:

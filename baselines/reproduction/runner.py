@@ -8,6 +8,7 @@ import multiprocessing
 import os
 import queue
 import time
+import warnings
 from collections.abc import Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
 from contextlib import contextmanager
@@ -81,12 +82,12 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
     desc = "reproduce (compiling first)" if cold else "reproduce"
     with ProcessPoolExecutor(max_workers=jobs) as pool, _shut(manager):
         with tqdm(total=total, unit="step", unit_scale=True, desc=desc, mininterval=2.0) as bar:
-            order = list(plan)
+            order, warm = list(plan), None
             if cold and papers == ["paper-b"] and jobs > 1:
                 # paper B's runs share one kernel: one worker compiles it from the start while
                 # the others compile the laws of their runs (B4's, the most, first) and then
                 # wait for its cache (formation_env.compiled_call.compile_lock)
-                pool.submit(_compile_kernel)
+                warm = pool.submit(_compile_kernel)
                 order = order[::-1]
             futures = {key: pool.submit(_run_one, plan[key][0], key, progress_queue)
                        for key in order}  # fmt: skip
@@ -107,6 +108,9 @@ def run(papers: list[str], out_dir: Path, jobs: int | None = None) -> dict[str, 
                     raw.update(_collect(plan, futures, paper))
                     assembled[paper] = _assemble([paper], raw)
                     drawing[paper] = _submit_figures(pool, paper, assembled[paper], out_dir)
+        if warm is not None and warm.exception() is not None:  # the runs compiled it themselves
+            warnings.warn(f"compiling the kernel ahead of the runs failed: {warm.exception()!r}",
+                          stacklevel=2)  # fmt: skip
         for paper in waiting:  # every experiment is done; raise a worker's error here
             raw.update(_collect(plan, futures, paper))
             assembled[paper] = _assemble([paper], raw)
