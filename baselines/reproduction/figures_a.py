@@ -366,8 +366,9 @@ _A3_FIGURES = {
 
 def figure_names(results: dict[str, Any]) -> list[str]:
     """The file names :func:`plot_paper_a` writes for ``results``, in its order."""
-    names = [name for name in ("A1", "A2", "A3") if name in results]
-    return [f"{name}_{kind}.png" for name in names for kind in _RUN_FIGURES]
+    names = [f"{name}_{kind}.png" for name in ("A1", "A2") if name in results
+             for kind in _RUN_FIGURES]  # fmt: skip
+    return names + [f"A3_{kind}.png" for kind in _A3_FIGURES if "A3" in results]
 
 
 def draw(file_name: str, results: dict[str, Any]):
