@@ -12,6 +12,7 @@ import copy
 import functools
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple
 
@@ -29,6 +30,8 @@ from formation_env.observe import (
     formation_view,
     measured_view,
     measurement_buffers,
+    snapshot_view,
+    view_parts,
 )
 from formation_env.scenario import Scenario
 from formation_env.sim import BatchSim
@@ -283,23 +286,33 @@ def follower_infos(info: dict[str, Any], formation: int = 0) -> list[dict[str, A
     termination code (an int: 0 none, 1 diverged,
     2 collision, 3 formation_broken; ``formation_env.TERMINATION_NAMES[code]`` is its name) and
     the time — plain numbers only, so that tensor libraries (TorchRL, RLlib) can spec them."""
-    terms = info["reward_terms"].array[formation].tolist()
+    terms = info["reward_terms"]
+    rows = terms.array[formation].tolist()
     distance = info["distance_error"][formation].tolist()
     bearing = info["bearing_error"][formation].tolist()
     procrustes, time = float(info["procrustes"][formation]), float(info["time"][formation])
     reason = int(info["termination"][formation])
-    keys = _info_keys(tuple(info["reward_terms"].names))
+    make = _info_maker(tuple(terms.names))
     return [
-        dict(zip(keys, (procrustes, e_l, e_psi, reason, time, *row)))  # noqa: B905 (sized)
-        for e_l, e_psi, row in zip(distance, bearing, terms)  # noqa: B905 (F each)
+        make(procrustes, e_l, e_psi, reason, time, row)
+        for e_l, e_psi, row in zip(distance, bearing, rows)  # noqa: B905 (F each)
     ]
 
 
+_INFO_HEAD = ("procrustes", "distance_error", "bearing_error", "termination", "time")
+
+
 @functools.lru_cache(maxsize=64)
-def _info_keys(reward_names: tuple[str, ...]) -> tuple[str, ...]:
-    """The keys of a per-agent info dict, in order (its reward terms last)."""
-    head = ("procrustes", "distance_error", "bearing_error", "termination", "time")
-    return head + tuple(REWARD_PREFIX + name for name in reward_names)
+def _info_maker(reward_names: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
+    """A function (procrustes, e_l, e_ψ, termination, time, terms row) → one agent's info dict,
+    its keys in order (the reward terms last, as ``reward_<name>``). It is a dict display built
+    for these names: ~2× faster than ``dict(zip(keys, values))``, which was a tenth of a
+    PettingZoo step at batch 1."""
+    keys = _INFO_HEAD + tuple(REWARD_PREFIX + name for name in reward_names)
+    values = ("procrustes", "e_l", "e_psi", "reason", "time")
+    values += tuple(f"row[{i}]" for i in range(len(reward_names)))
+    body = ", ".join(f"{key!r}: {value}" for key, value in zip(keys, values, strict=True))
+    return eval(f"lambda procrustes, e_l, e_psi, reason, time, row: {{{body}}}")  # noqa: S307
 
 
 REWARD_PREFIX = "reward_"
@@ -509,6 +522,16 @@ class FormationEpisodes:
                 "instead"
             )
         super().__setattr__(name, value)
+
+    def __getattr__(self, name: str) -> Any:
+        """``view`` after a step, built on its first read from what the step left
+        (``observe.view_parts``): a step whose view nobody reads (an RL face on the fused
+        route) saves building it, ~1 µs of a 40 µs step at batch 1."""
+        parts = self.__dict__.get("_view_parts") if name == "view" else None
+        if parts is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        view = self.__dict__["view"] = snapshot_view(self.sim, parts)
+        return view
 
     def _fuse_compiled_terms(self, batch: int, followers: int) -> tuple[Any, tuple, bool]:
         """The fused compiled step when a compiled hook is given (else None), the output
@@ -775,9 +798,10 @@ class FormationEpisodes:
         (from the view when not ``fast``, with the user's entries), the info."""
         sim, config = self.sim, self.config
         observations, procrustes, distance_error, bearing_error, code, terms, rewards = out
-        # (a dict store: the hot path skips the fixed-attribute guard; ``view`` is not fixed)
-        if self._sensing is None:
-            self.__dict__["view"] = measured_view(sim, motion, errors)
+        # (dict stores: the hot path skips the fixed-attribute guard; ``view`` is not fixed)
+        if self._sensing is None:  # the view is built when first read (__getattr__)
+            self.__dict__.pop("view", None)
+            self.__dict__["_view_parts"] = view_parts(sim, motion, errors)
         else:  # what the robots' sensors read of the step just taken
             self.__dict__["view"] = self._sensing.view(motion)
             self._truth = measured_view(sim, motion, errors)  # what the reward terms read

@@ -132,6 +132,19 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
     """The view of ``sim`` over buffers that :func:`measure.measure` has just filled (made
     read-only here: the view is a snapshot). The model fields and ``mu`` are what the
     scenario's ``controller_model`` tells the laws (the plant's own by default)."""
+    return snapshot_view(sim, (sim.time, sim.leader_speed, sim.path_index, motion, errors))
+
+
+def view_parts(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> tuple:
+    """What :func:`snapshot_view` needs to build the view of this moment later: the simulator's
+    time, leader speeds and path indices (BatchSim replaces these arrays, never changes them in
+    place) and the filled measurement buffers."""
+    return (sim.time, sim.leader_speed, sim.path_index, motion, errors)
+
+
+def snapshot_view(sim: BatchSim, parts: tuple) -> FormationView:
+    """:func:`measured_view` of the moment :func:`view_parts` gave ``parts``."""
+    time, leader_speed, path_index, motion, errors = parts
     s = sim.scenario
     motion.setflags(write=False)
     errors.setflags(write=False)
@@ -154,9 +167,7 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
     view = object.__new__(FormationView)
     view.__dict__.update(constants)
     fields = view.__dict__
-    fields["time"] = sim.time  # BatchSim replaces these three, never changes them in place
-    fields["leader_speed"] = sim.leader_speed
-    fields["path_index"] = sim.path_index
+    fields["time"], fields["leader_speed"], fields["path_index"] = time, leader_speed, path_index
     fields["motion"], fields["errors"] = motion, errors
     return view
 

@@ -226,11 +226,11 @@ class FormationParallelEnv(ParallelEnv):
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         agents = self.agents
         observations = result.observations[0]
-        obs = {a: observations[j] for j, a in enumerate(agents)}
-        rewards = dict(zip(agents, result.rewards[0].tolist(), strict=True))
+        obs = dict(zip(agents, observations))  # noqa: B905 (one row per agent, by construction)
+        rewards = dict(zip(agents, result.rewards[0].tolist()))  # noqa: B905 (the same)
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated and not terminated)
-        infos = dict(zip(agents, follower_infos(result.info), strict=True))
+        infos = dict(zip(agents, follower_infos(result.info)))  # noqa: B905 (the same)
         if terminated or truncated:
             self.agents = []
         if self.render_mode == "human":
