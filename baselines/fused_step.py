@@ -9,14 +9,17 @@ re-optimises all of it, ~35 s more of first compile.
 
 Laws that can run here (``Policy.fused_law``): the leaders ``leader_io`` and ``leader_slip``
 on a path with a compiled frame (``paths/frame.py``) and ``kanayama`` on sinusoids (its time
-reference compiled, ``paths/sinusoid.py``), the teammates ``lpsi_io``, ``lpsi_slip`` and
-``lpsi_kinematic``. Each law's bundle holds its constants and its state (the leader's active
+reference compiled, ``paths/sinusoid.py``), the teammates ``lpsi_io``, ``lpsi_slip``,
+``lpsi_kinematic``, ``smc`` and ``itvsmc`` (the latter with ``initial_leader="bounds"``: the
+default tightens its design in Python on the leader's first broadcast, and takes the plain
+route). Each law's bundle holds its constants and its state (the leader's active
 segment; the slip-sensitive law's previous broadcast and sliding state) as the policy's own
 arrays, so the policy stays what its ``act`` would have left; formations outside ``rows`` keep
 their state. The same compiled functions as the policies' ``act`` (path frame,
 ``_io_torques``, ``leader_compiled.slip_torques``, ``kanayama._tracking_commands``,
-``lpsi_compiled.io_torques``, ``slip_torques`` and ``kinematic_commands``) compute the
-commands: the fused and the plain steps agree bitwise (tests/test_fused_step.py).
+``lpsi_compiled.io_torques``, ``slip_torques`` and ``kinematic_commands``,
+``sliding_mode_compiled.sliding_mode_step``) compute the commands: the fused and the plain
+steps agree bitwise (tests/test_fused_step.py).
 """
 
 from __future__ import annotations
@@ -33,13 +36,14 @@ from baselines.leader import _io_torques
 from baselines.leader_compiled import slip_torques
 from baselines.lpsi_compiled import io_torques, kinematic_commands
 from baselines.lpsi_compiled import slip_torques as follower_slip_torques
+from baselines.sliding_mode_compiled import sliding_mode_step
 from formation_env.measure import LOOK_AHEAD
 from formation_env.outcome import observe_and_score
 from formation_env.paths.frame import _frame
 from formation_env.paths.sinusoid import sinusoid_references
 
 LEADER_IO, LEADER_SLIP, KANAYAMA = 0, 1, 2
-NO_TEAMMATES, LPSI_IO, LPSI_SLIP, LPSI_KINEMATIC = 0, 1, 2, 3
+NO_TEAMMATES, LPSI_IO, LPSI_SLIP, LPSI_KINEMATIC, SLIDING_MODE = 0, 1, 2, 3, 4
 
 
 class LeaderLaw(NamedTuple):
@@ -64,13 +68,15 @@ class LeaderLaw(NamedTuple):
 
 
 class TeammateLaw(NamedTuple):
-    """The scripted teammates' law for the fused step (``LPsiIO/LPsiSlip.fused_law``)."""
+    """The scripted teammates' law for the fused step (``LPsiIO/LPsiSlip/LPsiKinematic/SMC/
+    ITVSMC.fused_law``)."""
 
-    kind: int  # NO_TEAMMATES, LPSI_IO or LPSI_SLIP
+    kind: int  # NO_TEAMMATES, LPSI_IO, LPSI_SLIP, LPSI_KINEMATIC or SLIDING_MODE
     slots: np.ndarray  # (k,) int64 indices of the scripted followers (0-based)
     model: np.ndarray  # (8,) models.model_row
-    gains: np.ndarray  # lpsi_io (k_p, k_v, min_distance); lpsi_slip (k_p, k_v, k_i,
-    # traction_damping, min_distance, control_dt, jerk_alpha)
+    gains: np.ndarray  # lpsi_io and lpsi_kinematic (k_p, k_v, min_distance); lpsi_slip (k_p,
+    # k_v, k_i, traction_damping, min_distance, control_dt, jerk_alpha); smc and itvsmc
+    # (offset, control_dt, speed bound, turn-rate bound)
     # lpsi_slip only (empty otherwise): models.traction_row, the policy's previous broadcast
     # (B, R, 2) and (B, R), its outer loop's switching gains (4,) and sliding state (B, F, 5)
     traction: np.ndarray = np.zeros(4)
@@ -78,6 +84,12 @@ class TeammateLaw(NamedTuple):
     previous_turn: np.ndarray = np.zeros((0, 0))
     switching: np.ndarray = np.zeros(4)
     sliding: np.ndarray = np.zeros((0, 0, 5))
+    # smc and itvsmc only: the surface parameters (6, B, F, 2) in PARAMETER_NAMES order (A, B,
+    # C, t_f, K, Φ; a copy made at reset), the policy's integral ∫e (B, F, 2, advanced in
+    # place) and the times of its formations' resets (B,)
+    surface: np.ndarray = np.zeros((6, 0, 0, 2))
+    integral: np.ndarray = np.zeros((0, 0, 2))
+    start: np.ndarray = np.zeros(0)
 
 
 @functools.lru_cache(maxsize=1)
@@ -112,6 +124,9 @@ def lead(leader, teammates, motion, errors, parents, desired_distance, desired_b
     elif teammates.kind == LPSI_KINEMATIC:
         follower = kinematic_commands(motion, errors, parents, desired_distance,
                                       desired_bearing, t[2], t[0], t[1])  # fmt: skip
+    elif teammates.kind == SLIDING_MODE:
+        follower = _sliding_teammates(teammates, motion, errors, parents, desired_distance,
+                                      desired_bearing, steps, rows)  # fmt: skip
     else:
         follower = _slip_teammates(teammates, motion, errors, parents, desired_distance,
                                    desired_bearing, rows)  # fmt: skip
@@ -192,6 +207,32 @@ def _slip_teammates(teammates, motion, errors, parents, desired_distance, desire
             if not rows[b]:
                 acc[b], turn[b], sliding[b] = kept_acc[b], kept_turn[b], kept_sliding[b]
     return follower
+
+
+@njit(cache=True)
+def _sliding_teammates(teammates, motion, errors, parents, desired_distance, desired_bearing,
+                       steps, rows):  # fmt: skip
+    """``smc``'s or ``itvsmc``'s clipped (v, ω) (B, F, 2) at each formation's time since its
+    reset (steps × control_dt, as the simulator counts it, minus the reset's time); the
+    integral advances in the formations ``rows`` only."""
+    t, integral, p = teammates.gains, teammates.integral, teammates.surface
+    batch, followers = errors.shape[0], errors.shape[1]
+    elapsed = np.empty(batch)
+    every = True
+    for b in range(batch):
+        elapsed[b] = steps[b] * t[1] - teammates.start[b]
+        every = every and rows[b]
+    kept = integral if every else integral.copy()
+    error, surface = np.empty((batch, followers, 2)), np.empty((batch, followers, 2))
+    command, clipped = np.empty((batch, followers, 2)), np.empty((batch, followers, 2))
+    sliding_mode_step(motion, errors, parents, desired_distance, desired_bearing, t[0], elapsed,
+                      t[1], p[0], p[1], p[2], p[3], p[4], p[5], integral, t[2:4], error,
+                      surface, command, clipped)  # fmt: skip
+    if not every:
+        for b in range(batch):
+            if not rows[b]:
+                integral[b] = kept[b]
+    return clipped
 
 
 @njit(cache=True)

@@ -475,6 +475,28 @@ class _SlidingMode(Policy):
         }
         return clipped
 
+    def fused_law(self, view: FormationView, slots: np.ndarray) -> Any:
+        """This law for the env's fused step, driving the followers ``slots`` (0-based), with
+        this policy's integral and reset times, and a copy of the parameters its reset
+        designed: ``baselines.fused_step.TeammateLaw``. None for subclasses with their own
+        ``act`` and for an ``itvsmc`` that tightens its design on the leader's first
+        broadcast (``initial_leader="first_command"``, the default), which run their ``act``.
+        On the fused route ``last_internals`` is not filled."""
+        from baselines import fused_step
+
+        if type(self) not in (SMC, ITVSMC):
+            return None
+        if isinstance(self, ITVSMC) and self.design.initial_leader == "first_command":
+            return None
+        if self._integral is None or self._integral.shape != (*view.distance.shape, 2):
+            self.reset(view)
+        surface = np.stack([self._params[name] for name in PARAMETER_NAMES])
+        law = np.array([view.offset, view.control_dt, *self._bounds], dtype=float)
+        return fused_step.TeammateLaw(
+            fused_step.SLIDING_MODE, np.array(slots, dtype=np.int64), np.zeros(8), law,
+            surface=surface, integral=self._integral, start=self._start,
+        )  # fmt: skip
+
 
 class ITVSMC(_SlidingMode):
     """Integral time-varying sliding mode (paper A), parameters computed at every reset.

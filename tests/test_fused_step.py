@@ -19,9 +19,12 @@ def _episodes(fused, name, batch, learners, changes, config, teammates="lpsi_io"
 
 
 def _run(fused, name, batch, learners=None, changes=None, config=None, steps=160,
-         teammates="lpsi_io", jerk_filter=None):  # fmt: skip
-    """The step results of a run with random actions and partial resets."""
+         teammates="lpsi_io", jerk_filter=None, policy=None):  # fmt: skip
+    """The step results of a run with random actions and partial resets (``policy``: a
+    teammates' Policy object in place of the named one)."""
     episodes = _episodes(fused, name, batch, learners, changes or {}, config or {}, teammates)
+    if policy is not None:
+        object.__setattr__(episodes, "teammates", policy)
     if jerk_filter is not None:
         episodes.teammates.jerk_filter = jerk_filter
     episodes.reset(seed=3)
@@ -95,6 +98,40 @@ def test_the_kinematic_plant_fused_equals_its_plain_step(name, batch, learners):
     for step, (a, b) in enumerate(zip(*runs, strict=True)):
         for x, y in zip(a, b, strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
+
+
+SLIDING_MODE = [
+    ("paper_a_case1", 1, [1], "smc"),  # Follower-v0: two smc teammates
+    ("paper_a_case2", 3, [0], "smc"),  # partial resets keep the others' integrals
+    ("paper_a_case1", 40, [2], "itvsmc_bounds"),  # the threaded kernel
+    ("paper_b_mu07", 3, [0], "smc"),  # unicycle commands through the wheel-speed loop
+]
+
+
+@pytest.mark.parametrize("name, batch, learners, teammates", SLIDING_MODE)
+def test_sliding_mode_teammates_fused_equal_their_plain_act(name, batch, learners, teammates):
+    import baselines
+
+    runs = []
+    for fused in (True, False):
+        policy = None
+        if teammates == "itvsmc_bounds":  # no Python tightening at the first broadcast
+            policy = baselines.make("itvsmc", initial_leader="bounds")
+        runs.append(_run(fused, name, batch, learners, teammates="smc", policy=policy))
+        if teammates == "itvsmc_bounds":
+            assert np.isfinite(policy.parameters()["C1"]).all()
+    for step, (a, b) in enumerate(zip(*runs, strict=True)):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
+
+
+def test_the_default_itvsmc_tightens_on_the_plain_route():
+    episodes = _episodes(True, "paper_a_case1", 2, [0], {}, {}, "itvsmc")
+    episodes.reset(seed=0)
+    assert episodes._laws is None  # its design changes in Python at the leader's first broadcast
+    episodes.step(np.zeros((2, episodes.num_followers, 2)))
+    episodes.step(np.zeros((2, episodes.num_followers, 2)))
+    assert not episodes.teammates._pending.any()
 
 
 def test_kanayama_on_the_fused_route_keeps_its_last_error_and_command():
