@@ -10,10 +10,11 @@ re-optimises all of it, ~35 s more of first compile.
 Laws that can run here (``Policy.fused_law``): the leaders ``leader_io`` and ``leader_slip``
 on a path with a compiled frame (``paths/frame.py``) and ``kanayama`` on sinusoids (its time
 reference compiled, ``paths/sinusoid.py``), the teammates ``lpsi_io``, ``lpsi_slip``,
-``lpsi_kinematic``, ``smc`` and ``itvsmc`` (the latter with ``initial_leader="bounds"``: the
-default tightens its design in Python on the leader's first broadcast, and takes the plain
-route). Each law's bundle holds its constants and its state (the leader's active
-segment; the slip-sensitive law's previous broadcast and sliding state) as the policy's own
+``lpsi_kinematic``, ``smc`` and ``itvsmc`` (whose default tightens its design in Python on
+the leader's first broadcast after a reset: the compiled call leaves those formations to the
+env, which tightens them and calls :func:`teammates_only`). Each law's bundle holds its
+constants and its state (the leader's active segment; the slip-sensitive law's previous
+broadcast and sliding state; the sliding-mode laws' parameters and integral) as the policy's own
 arrays, so the policy stays what its ``act`` would have left; formations outside ``rows`` keep
 their state. The same compiled functions as the policies' ``act`` (path frame,
 ``_io_torques``, ``leader_compiled.slip_torques``, ``kanayama._tracking_commands``,
@@ -84,12 +85,15 @@ class TeammateLaw(NamedTuple):
     previous_turn: np.ndarray = np.zeros((0, 0))
     switching: np.ndarray = np.zeros(4)
     sliding: np.ndarray = np.zeros((0, 0, 5))
-    # smc and itvsmc only: the surface parameters (6, B, F, 2) in PARAMETER_NAMES order (A, B,
-    # C, t_f, K, Φ; a copy made at reset), the policy's integral ∫e (B, F, 2, advanced in
-    # place) and the times of its formations' resets (B,)
+    # smc and itvsmc only: the policy's surface parameters (6, B, F, 2) in PARAMETER_NAMES
+    # order (A, B, C, t_f, K, Φ), its integral ∫e (B, F, 2, advanced in place), the times of
+    # its formations' resets (B,) and, itvsmc with initial_leader="first_command" only, its
+    # formations waiting for the leader's first broadcast (B,): once it has arrived (time >
+    # start) the law leaves them to the env (:func:`teammates_only`, after the tightening)
     surface: np.ndarray = np.zeros((6, 0, 0, 2))
     integral: np.ndarray = np.zeros((0, 0, 2))
     start: np.ndarray = np.zeros(0)
+    pending: np.ndarray = np.zeros(0, dtype=np.bool_)
 
 
 @functools.lru_cache(maxsize=1)
@@ -110,11 +114,20 @@ def lead(leader, teammates, motion, errors, parents, desired_distance, desired_b
     """The scripted laws on a measurement, for the formations where ``rows`` (B,) is True:
     the leader's command into ``commands[:, 0]`` (its segment advanced), the teammates' into
     their robots' slots; other rows keep their commands and segments."""
-    batch = motion.shape[0]
     if leader.kind == KANAYAMA:
         _track(leader, motion, steps, rows, commands)
     else:
         _follow_path(leader, motion, rows, commands)
+    teammates_only(teammates, motion, errors, parents, desired_distance, desired_bearing, steps,
+                   rows, commands)  # fmt: skip
+
+
+@njit(cache=True)
+def teammates_only(teammates, motion, errors, parents, desired_distance, desired_bearing, steps,
+                   rows, commands):  # fmt: skip
+    """The teammates' part of :func:`lead`: their commands into their robots' slots and their
+    state advanced, for the formations ``rows``."""
+    batch = motion.shape[0]
     if teammates.kind == NO_TEAMMATES:
         return
     t = teammates.gains
@@ -125,6 +138,7 @@ def lead(leader, teammates, motion, errors, parents, desired_distance, desired_b
         follower = kinematic_commands(motion, errors, parents, desired_distance,
                                       desired_bearing, t[2], t[0], t[1])  # fmt: skip
     elif teammates.kind == SLIDING_MODE:
+        rows = _sliding_rows(teammates, steps, rows)
         follower = _sliding_teammates(teammates, motion, errors, parents, desired_distance,
                                       desired_bearing, steps, rows)  # fmt: skip
     else:
@@ -207,6 +221,23 @@ def _slip_teammates(teammates, motion, errors, parents, desired_distance, desire
             if not rows[b]:
                 acc[b], turn[b], sliding[b] = kept_acc[b], kept_turn[b], kept_sliding[b]
     return follower
+
+
+@njit(cache=True)
+def _sliding_rows(teammates, steps, rows):
+    """``rows`` without the formations whose ``itvsmc`` design waits for the leader's first
+    broadcast and has it now (time > reset time): the env tightens those, then acts on them
+    (``FormationEpisodes._tighten_teammates``); ``rows`` itself when there are none."""
+    pending, start, control_dt = teammates.pending, teammates.start, teammates.gains[1]
+    if pending.size == 0:
+        return rows
+    kept = rows
+    for b in range(rows.size):
+        if rows[b] and pending[b] and steps[b] * control_dt - start[b] > 0.0:
+            if kept is rows:
+                kept = rows.copy()
+            kept[b] = False
+    return kept
 
 
 @njit(cache=True)

@@ -406,7 +406,9 @@ class _SlidingMode(Policy):
         if mask is None or self._integral is None or self._integral.shape != shape:
             self._integral = np.zeros(shape)
             self._start = np.zeros(shape[0])
-            self._params = {name: np.zeros(shape) for name in PARAMETER_NAMES}
+            # one (6, B, F, 2) array, the parameters its views (the fused step reads it whole)
+            self._surface = np.zeros((len(PARAMETER_NAMES), *shape))
+            self._params = dict(zip(PARAMETER_NAMES, self._surface, strict=True))
             mask = None
         index = masked_index(view.batch_size, mask)
         self._bounds = np.array(
@@ -477,24 +479,24 @@ class _SlidingMode(Policy):
 
     def fused_law(self, view: FormationView, slots: np.ndarray) -> Any:
         """This law for the env's fused step, driving the followers ``slots`` (0-based), with
-        this policy's integral and reset times, and a copy of the parameters its reset
-        designed: ``baselines.fused_step.TeammateLaw``. None for subclasses with their own
-        ``act`` and for an ``itvsmc`` that tightens its design on the leader's first
-        broadcast (``initial_leader="first_command"``, the default), which run their ``act``.
-        On the fused route ``last_internals`` is not filled."""
+        this policy's own parameters, integral and reset times (and ``itvsmc``'s formations
+        that wait for the leader's first broadcast: the env tightens their design with
+        :meth:`ITVSMC.tighten_first` when it arrives): ``baselines.fused_step.TeammateLaw``.
+        None for subclasses with their own ``act``. On the fused route ``last_internals`` is
+        not filled."""
         from baselines import fused_step
 
         if type(self) not in (SMC, ITVSMC):
             return None
-        if isinstance(self, ITVSMC) and self.design.initial_leader == "first_command":
-            return None
         if self._integral is None or self._integral.shape != (*view.distance.shape, 2):
             self.reset(view)
-        surface = np.stack([self._params[name] for name in PARAMETER_NAMES])
         law = np.array([view.offset, view.control_dt, *self._bounds], dtype=float)
+        pending = getattr(self, "_pending", None)
+        if pending is None or self.design.initial_leader != "first_command":
+            pending = np.zeros(0, dtype=bool)
         return fused_step.TeammateLaw(
             fused_step.SLIDING_MODE, np.array(slots, dtype=np.int64), np.zeros(8), law,
-            surface=surface, integral=self._integral, start=self._start,
+            surface=self._surface, integral=self._integral, start=self._start, pending=pending,
         )  # fmt: skip
 
 
@@ -532,11 +534,19 @@ class ITVSMC(_SlidingMode):
     def act(self, view: FormationView) -> np.ndarray:
         if self._integral is None or self._integral.shape != (*view.distance.shape, 2):
             self.reset(view)  # a new batch shape: design afresh (as _SlidingMode.act would)
+        self.tighten_first(view)
+        return super().act(view)
+
+    def tighten_first(self, view: FormationView) -> np.ndarray:
+        """Tighten the design of the formations whose leader's first command is in this
+        view's broadcast (``initial_leader="first_command"``; see :meth:`_tighten`); their
+        indices, (k,) int64 (empty when none)."""
+        first = np.zeros(0, dtype=np.int64)
         if self._pending.any():
             first = np.flatnonzero(self._pending & (view.time > self._start))
             if first.size:  # the leader's first command is in this view's broadcast
                 self._tighten(view, first)
-        return super().act(view)
+        return first
 
     def _tighten(self, view: FormationView, index: np.ndarray) -> None:
         """Lower C (and A, t_f) of the formations ``index`` where the leader's first command,

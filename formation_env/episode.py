@@ -485,6 +485,7 @@ class FormationEpisodes:
         )
         self._next = np.zeros((batch_size, self.scenario.num_robots, 2))  # next commands
         self._every_row = np.ones(batch_size, dtype=bool)
+        self._waiting: np.ndarray | None = None
 
     def _build_laws(self, mask: np.ndarray | None) -> None:
         """After a reset: the fused laws' bundles from the policies, and the scripted commands
@@ -498,6 +499,8 @@ class FormationEpisodes:
         self._laws = None if leader is None or teammates is None else (leader, teammates)
         if self._laws is None:
             return
+        # itvsmc's formations that wait for the leader's first broadcast (see _tighten_teammates)
+        self._waiting = teammates.pending if teammates.pending.size else None
         rows = self._every_row if mask is None or not started else np.asarray(mask, dtype=bool)
         motion, errors = measurement_buffers(self.sim)  # writable, as the step's: one variant
         measure.measure(self.sim.arrays, motion, errors)  # the view's values
@@ -770,7 +773,26 @@ class FormationEpisodes:
             clipped, self._limits, self._reward, out, *self._laws, self._every_row,
             self._max_steps, self._next, flags,
         )  # fmt: skip
-        return self._result(out, motion, errors, flags[0], flags[1], fast)
+        result = self._result(out, motion, errors, flags[0], flags[1], fast)
+        if self._waiting is not None and self._waiting.any():
+            self._tighten_teammates()
+        return result
+
+    def _tighten_teammates(self) -> None:
+        """``itvsmc`` teammates (``initial_leader="first_command"``): the formations whose
+        leader's first command is in this step's broadcast have their design tightened in
+        Python (``ITVSMC.tighten_first``, as its ``act`` does), then their commands of the next
+        step computed (``fused_step.teammates_only``; the compiled call left them out)."""
+        view = self.view
+        first = self.teammates.tighten_first(view)
+        if first.size == 0:
+            return
+        rows = np.zeros(self.batch_size, dtype=bool)
+        rows[first] = True
+        self._fused_step.teammates_only(
+            self._laws[1], view.motion, view.errors, view.parents, view.desired_distance,
+            view.desired_bearing, self.sim.arrays.steps, rows, self._next,
+        )  # fmt: skip
 
     def _observe_and_score(self, actions: np.ndarray) -> StepResult:
         """The new view, the observations and the outcome of the step just taken: one compiled

@@ -2,6 +2,8 @@
 outcome and the scripted laws of the next step in one compiled call) against the plain route
 (the policies' act in Python, BatchSim.step, the post-step call): bitwise the same episodes."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -105,6 +107,9 @@ SLIDING_MODE = [
     ("paper_a_case2", 3, [0], "smc"),  # partial resets keep the others' integrals
     ("paper_a_case1", 40, [2], "itvsmc_bounds"),  # the threaded kernel
     ("paper_b_mu07", 3, [0], "smc"),  # unicycle commands through the wheel-speed loop
+    ("paper_a_case1", 1, [0], "itvsmc"),  # tightened at the leader's first broadcast
+    ("paper_a_case2", 5, [1], "itvsmc"),  # ... after partial resets too
+    ("random", 40, [0], "itvsmc"),  # varied starts: some designs tightened, some not
 ]
 
 
@@ -115,23 +120,40 @@ def test_sliding_mode_teammates_fused_equal_their_plain_act(name, batch, learner
     runs = []
     for fused in (True, False):
         policy = None
-        if teammates == "itvsmc_bounds":  # no Python tightening at the first broadcast
+        if teammates == "itvsmc_bounds":  # no tightening at the first broadcast
             policy = baselines.make("itvsmc", initial_leader="bounds")
-        runs.append(_run(fused, name, batch, learners, teammates="smc", policy=policy))
-        if teammates == "itvsmc_bounds":
+        elif teammates == "itvsmc":
+            policy = baselines.make("itvsmc")
+        with warnings.catch_warnings():  # itvsmc's designs that cannot fit, on both routes
+            warnings.simplefilter("ignore")
+            runs.append(_run(fused, name, batch, learners, teammates="smc", policy=policy))
+        if policy is not None:
             assert np.isfinite(policy.parameters()["C1"]).all()
+            if teammates == "itvsmc":  # every first broadcast was seen and acted on
+                assert not policy._pending.any()
     for step, (a, b) in enumerate(zip(*runs, strict=True)):
         for x, y in zip(a, b, strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
 
 
-def test_the_default_itvsmc_tightens_on_the_plain_route():
-    episodes = _episodes(True, "paper_a_case1", 2, [0], {}, {}, "itvsmc")
-    episodes.reset(seed=0)
-    assert episodes._laws is None  # its design changes in Python at the leader's first broadcast
-    episodes.step(np.zeros((2, episodes.num_followers, 2)))
-    episodes.step(np.zeros((2, episodes.num_followers, 2)))
-    assert not episodes.teammates._pending.any()
+def test_the_fused_itvsmc_tightens_its_design_as_its_act_does():
+    runs = []
+    for fused in (True, False):
+        episodes = _episodes(fused, "random", 24, [0], {}, {}, "itvsmc")
+        episodes.reset(seed=5)
+        assert (episodes._laws is not None) == fused
+        before = episodes.teammates.parameters()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for _ in range(3):
+                episodes.step(np.zeros((24, episodes.num_followers, 2)))
+        runs.append((before, episodes.teammates.parameters(), episodes.sim.state.copy()))
+    (before, fused_after, fused_state), (_, plain_after, plain_state) = runs
+    lowered = fused_after["C1"] < before["C1"]
+    assert lowered.any()  # some designs were tightened at the first broadcast
+    for name in fused_after:
+        np.testing.assert_array_equal(fused_after[name], plain_after[name])
+    np.testing.assert_array_equal(fused_state, plain_state)
 
 
 def test_kanayama_on_the_fused_route_keeps_its_last_error_and_command():
