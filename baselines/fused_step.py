@@ -231,12 +231,9 @@ def _sliding_rows(teammates, steps, rows):
     pending, start, control_dt = teammates.pending, teammates.start, teammates.gains[1]
     if pending.size == 0:
         return rows
-    kept = rows
+    kept = np.empty(rows.size, dtype=np.bool_)  # a new array: ``rows`` may be shared or read-only
     for b in range(rows.size):
-        if rows[b] and pending[b] and steps[b] * control_dt - start[b] > 0.0:
-            if kept is rows:
-                kept = rows.copy()
-            kept[b] = False
+        kept[b] = rows[b] and not (pending[b] and steps[b] * control_dt - start[b] > 0.0)
     return kept
 
 

@@ -574,7 +574,7 @@ class ITVSMC(_SlidingMode):
                 f"itvsmc: the leader's first command alone exceeds margin × the bounds for "
                 f"{int(np.count_nonzero(~fits))} follower(s); the t = 0 cap cannot cover it "
                 "(use initial_leader='bounds' to refuse at reset)",
-                stacklevel=3,
+                stacklevel=4,  # _tighten, tighten_first, act: its caller
             )
         p = self._params
         c = np.minimum(p["C"][index][..., 0], cap)

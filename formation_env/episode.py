@@ -501,7 +501,8 @@ class FormationEpisodes:
             return
         # itvsmc's formations that wait for the leader's first broadcast (see _tighten_teammates)
         self._waiting = teammates.pending if teammates.pending.size else None
-        rows = self._every_row if mask is None or not started else np.asarray(mask, dtype=bool)
+        # (a writable copy of the mask: the compiled call's one type)
+        rows = self._every_row if mask is None or not started else np.array(mask, dtype=bool)
         motion, errors = measurement_buffers(self.sim)  # writable, as the step's: one variant
         measure.measure(self.sim.arrays, motion, errors)  # the view's values
         self._fused_step.lead(
@@ -773,25 +774,25 @@ class FormationEpisodes:
             clipped, self._limits, self._reward, out, *self._laws, self._every_row,
             self._max_steps, self._next, flags,
         )  # fmt: skip
-        result = self._result(out, motion, errors, flags[0], flags[1], fast)
         if self._waiting is not None and self._waiting.any():
-            self._tighten_teammates()
-        return result
+            self._tighten_teammates(measured_view(sim, motion, errors))
+        return self._result(out, motion, errors, flags[0], flags[1], fast)
 
-    def _tighten_teammates(self) -> None:
+    def _tighten_teammates(self, view: FormationView) -> None:
         """``itvsmc`` teammates (``initial_leader="first_command"``): the formations whose
-        leader's first command is in this step's broadcast have their design tightened in
-        Python (``ITVSMC.tighten_first``, as its ``act`` does), then their commands of the next
-        step computed (``fused_step.teammates_only``; the compiled call left them out)."""
-        view = self.view
+        leader's first command is in this step's broadcast (``view``) have their design
+        tightened in Python (``ITVSMC.tighten_first``, as its ``act`` does), then their
+        commands of the next step computed (``fused_step.teammates_only``; the compiled call
+        left them out). This happens even when the step ends their episode; the reset that
+        follows designs them afresh."""
         first = self.teammates.tighten_first(view)
         if first.size == 0:
             return
         rows = np.zeros(self.batch_size, dtype=bool)
         rows[first] = True
-        self._fused_step.teammates_only(
-            self._laws[1], view.motion, view.errors, view.parents, view.desired_distance,
-            view.desired_bearing, self.sim.arrays.steps, rows, self._next,
+        self._fused_step.teammates_only(  # writable copies: the types the compiled step uses
+            self._laws[1], view.motion.copy(), view.errors.copy(), view.parents,
+            view.desired_distance, view.desired_bearing, self.sim.arrays.steps, rows, self._next,
         )  # fmt: skip
 
     def _observe_and_score(self, actions: np.ndarray) -> StepResult:

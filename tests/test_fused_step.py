@@ -156,6 +156,28 @@ def test_the_fused_itvsmc_tightens_its_design_as_its_act_does():
     np.testing.assert_array_equal(fused_state, plain_state)
 
 
+@pytest.mark.parametrize(
+    "name, teammates", [("paper_b_mu07", "lpsi_io"), ("paper_a_case1", "itvsmc")]
+)
+def test_a_read_only_reset_mask_is_taken(name, teammates):
+    runs = []
+    for fused in (True, False):
+        episodes = _episodes(fused, name, 3, [0], {}, {}, teammates)
+        episodes.reset(seed=0)
+        zeros = np.zeros((3, episodes.num_followers, 2))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for _ in range(2):
+                episodes.step(zeros)
+            episodes.reset(mask=np.broadcast_to(np.array([True, False, True]), (3,)))
+            results = [episodes.step(zeros).observations for _ in range(3)]
+        runs.append((results, episodes.sim.state.copy()))
+    (fused_obs, fused_state), (plain_obs, plain_state) = runs
+    np.testing.assert_array_equal(fused_state, plain_state)
+    for a, b in zip(fused_obs, plain_obs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_kanayama_on_the_fused_route_keeps_its_last_error_and_command():
     episodes = _episodes(True, "paper_a_case1", 2, None, {}, {})
     episodes.reset(seed=0)
