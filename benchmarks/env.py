@@ -8,7 +8,8 @@ Usage: python benchmarks/env.py [--repeats 5] [--json]
   step, the PettingZoo face (dicts, infos);
 - gymnasium.make("formation_env/Follower-v0"), slip plant, one learner and a scripted
   `lpsi_io` teammate, then an `lpsi_slip` teammate (with the slip-sensitive `leader_slip`),
-  then the kinematic plant of paper A (`kanayama` leader, `lpsi_kinematic` teammates): steps/s;
+  then the kinematic plant of paper A (`kanayama` leader; `lpsi_kinematic`, then `smc`, then
+  `itvsmc` teammates): steps/s;
 - PettingZoo's own performance_benchmark on the AEC env;
 - make_vec_env, slip plant, 4096 formations x 2 followers: follower-steps/s;
 - one rgb_array frame at 600x600.
@@ -111,7 +112,8 @@ def _single(steps: int, teammates: str = "lpsi_io") -> float:
     import formation_env  # noqa: F401 (registers Follower-v0)
 
     leader = {"leader_policy": "leader_slip"} if teammates == "lpsi_slip" else {}
-    scenario = "paper_a_case1" if teammates == "lpsi_kinematic" else "paper_b_mu07"
+    kinematic = teammates in ("lpsi_kinematic", "smc", "itvsmc")
+    scenario = "paper_a_case1" if kinematic else "paper_b_mu07"
     env = gymnasium.make("formation_env/Follower-v0", scenario=scenario,
                          teammates=teammates, formation_broken_distance=None, **leader,
                          **FAST)  # fmt: skip
@@ -174,6 +176,11 @@ def main() -> None:
         f"Follower-v0 kinematic (paper A case 1, kanayama leader), 1 learner + 2 scripted "
         f"lpsi_kinematic teammates: {kinematic:,.0f} steps/s"
     )
+    sliding = {law: statistics.median(_single(2000, law) for _ in range(args.repeats))
+               for law in ("smc", "itvsmc")}  # fmt: skip
+    for law, value in sliding.items():
+        print(f"Follower-v0 kinematic (paper A case 1), 1 learner + 2 scripted {law} teammates: "
+              f"{value:,.0f} steps/s")  # fmt: skip
     from pettingzoo.test import performance_benchmark
 
     from formation_env import env
@@ -191,6 +198,8 @@ def main() -> None:
             "follower_v0_steps_per_s": round(single, 1),
             "follower_v0_lpsi_slip_steps_per_s": round(slip, 1),
             "follower_v0_kinematic_steps_per_s": round(kinematic, 1),
+            "follower_v0_smc_steps_per_s": round(sliding["smc"], 1),
+            "follower_v0_itvsmc_steps_per_s": round(sliding["itvsmc"], 1),
             "vec_env_4096_follower_steps_per_s": round(vec, 1),
             "rgb_array_frame_ms": round(frame, 3),
         }))  # fmt: skip

@@ -130,3 +130,55 @@ def test_worker_processes_give_the_same_evaluation_as_one_process():
         evaluate(["lpsi_io"], scenario, episodes=1, progress=False, jobs=0)
     with pytest.raises(ValueError, match="unknown"):  # a bad name fails before any worker starts
         evaluate(["lpsi_io", "no_such_law"], scenario, episodes=1, progress=False, jobs=2)
+
+
+_FORKED_RUN = """
+import json, sys
+import numpy as np
+from formation_env.presets import get
+from train.evaluate import evaluate, start_method
+method = start_method()  # a fresh process: no thread, no torch, no threaded kernel yet
+scenario = get("held_out").replace(episode_length=0.4)
+out = evaluate(["lpsi_io", "itvsmc", "smc"], scenario, episodes=6, seed=3, progress=True,
+               jobs=int(sys.argv[1]))
+raw = {k: {n: np.asarray(v).tolist() for n, v in m.items()} for k, m in out["raw"].items()}
+print(json.dumps({"method": method, "raw": raw}))
+"""
+
+
+def test_forked_workers_give_the_same_evaluation_as_one_process():
+    import json
+    import subprocess
+    import sys
+
+    runs = []
+    for jobs in (1, 2):
+        done = subprocess.run([sys.executable, "-W", "ignore", "-c", _FORKED_RUN, str(jobs)],
+                              capture_output=True, text=True, timeout=600, check=True)  # fmt: skip
+        runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
+        assert "evaluate" in done.stderr  # the progress bar, fed by the workers too
+        assert "100%" in done.stderr
+    assert runs[1]["method"] == ("fork" if sys.platform.startswith("linux") else "spawn")
+    assert runs[0]["raw"] == runs[1]["raw"]
+
+
+def test_workers_are_spawned_where_a_fork_is_not_safe(monkeypatch):
+    import sys
+    import threading
+
+    from numba.np.ufunc import parallel
+
+    from train.evaluate import start_method
+
+    monkeypatch.setattr(parallel, "_is_initialized", False)
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    monkeypatch.delitem(sys.modules, "torch", raising=False)
+    assert start_method() == ("fork" if sys.platform.startswith("linux") else "spawn")
+    monkeypatch.setitem(sys.modules, "torch", object())
+    assert start_method() == "spawn"  # torch imported (its threads may have run)
+    monkeypatch.delitem(sys.modules, "torch")
+    monkeypatch.setattr(threading, "active_count", lambda: 2)
+    assert start_method() == "spawn"  # another thread runs
+    monkeypatch.setattr(threading, "active_count", lambda: 1)
+    monkeypatch.setattr(parallel, "_is_initialized", True)
+    assert start_method() == "spawn"  # the threaded kernel has run here

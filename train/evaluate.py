@@ -208,27 +208,33 @@ def evaluate(
     remote = {p for p in policies if isinstance(p, str) and p not in models} if jobs > 1 else set()
     if len(remote) == len(policies) == 1:  # one baseline alone: a worker would only add its start
         remote = set()
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(policies) * base.max_steps, desc="evaluate", unit="step")
-    lock = threading.Lock()
+    bar, early, lock = None, [0], threading.Lock()
 
     def update(steps: int) -> None:  # the workers' progress arrives on another thread
         with lock:
-            bar.update(steps)
+            if bar is None:  # before the bar exists (it starts after the workers)
+                early[0] += steps
+            else:
+                bar.update(steps)
 
     raw: dict[str, dict[str, np.ndarray]] = {}
     try:
-        with _Workers(remote, base, episodes, seed, jobs, update if bar else None) as workers:
+        # the workers start first: a fork (start_method) needs a process with one thread, and
+        # tqdm's bar starts a monitor thread
+        with _Workers(remote, base, episodes, seed, jobs, update if progress else None) as workers:
+            if progress:
+                from tqdm.auto import tqdm
+
+                with lock:
+                    bar = tqdm(total=len(policies) * base.max_steps, desc="evaluate", unit="step")
+                    bar.update(early[0])
             loaded = {path: agents.resolve(path) for path in models}
             _check(loaded, base, seed)
             resolved = {**ready, **loaded}
             for label in labels:
                 if label not in remote:
                     raw[label] = run_episodes(resolved[label], base, episodes, seed,
-                                              update if bar else None)  # fmt: skip
+                                              update if progress else None)  # fmt: skip
             raw.update(workers.results())
     finally:
         if bar is not None:
@@ -259,10 +265,11 @@ def _check(resolved: dict[str, Policy], base: Scenario, seed: int) -> None:
             )
 
 
-def _run_named(name: str, scenario: Scenario, episodes: int, seed: int, queue: Any) -> tuple:
-    """(in a worker) :func:`run_episodes` of the baseline ``name``, its progress to ``queue``;
-    the metrics and the warnings it gave (the main process warns them again)."""
-    count = 0
+def _run_named(name: str, scenario: Scenario, episodes: int, seed: int) -> tuple:
+    """(in a worker) :func:`run_episodes` of the baseline ``name``, its progress to the
+    worker's queue; the metrics and the warnings it gave (the main process warns them
+    again)."""
+    queue, count = _PROGRESS, 0
 
     def progress(steps: int) -> None:
         nonlocal count
@@ -278,18 +285,44 @@ def _run_named(name: str, scenario: Scenario, episodes: int, seed: int, queue: A
     return metrics, [(str(w.message), w.category) for w in caught]
 
 
-def _one_thread() -> None:
-    """Each worker is one of the parallel parts: its kernel runs on one thread."""
+_PROGRESS: Any = None
+"""(in a worker) the queue its progress goes to (:func:`_start_worker`)."""
+
+
+def _start_worker(progress: Any) -> None:
+    """Each worker is one of the parallel parts: its kernel runs on one thread; ``progress``
+    is the queue of its steps (inherited at the worker's start)."""
     import numba
 
+    global _PROGRESS
+    _PROGRESS = progress
     numba.set_num_threads(1)
 
 
+def start_method() -> str:
+    """How evaluate's workers start: ``"fork"`` (they inherit this process's imports, ~1 s
+    each saved) where that is safe — Linux, one thread in this process, no torch imported and
+    numba's threading layer not started (a fork of a process whose OpenMP threads ran kills the
+    child) — else ``"spawn"`` (a fresh interpreter)."""
+    import sys
+    import threading
+
+    from numba.np.ufunc import parallel
+
+    safe = (
+        sys.platform.startswith("linux")
+        and threading.active_count() == 1
+        and "torch" not in sys.modules
+        and not getattr(parallel, "_is_initialized", True)
+    )
+    return "fork" if safe else "spawn"
+
+
 class _Workers:
-    """The named baselines ``remote`` run in worker processes (started fresh: a fork of a
-    process whose compiled kernels started OpenMP threads is not safe) from entering the
-    block; their progress feeds ``update`` from a thread; :meth:`results` waits for their
-    metrics. Leaving on an error stops them at once."""
+    """The named baselines ``remote`` run in worker processes (forked where that is safe,
+    else spawned: :func:`start_method`) from entering the block; their progress feeds
+    ``update`` from a thread; :meth:`results` waits for their metrics. Leaving on an error
+    stops them at once."""
 
     def __init__(self, remote: set[str], scenario: Scenario, episodes: int, seed: int,
                  jobs: int, update: Callable[[int], None] | None) -> None:  # fmt: skip
@@ -304,12 +337,13 @@ class _Workers:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        context = multiprocessing.get_context("spawn")
-        self.manager = context.Manager()
-        self.queue = self.manager.Queue()
-        self.pool = ProcessPoolExecutor(self.jobs, mp_context=context, initializer=_one_thread)
+        context = multiprocessing.get_context(start_method())
+        self.queue = context.Queue()
+        self.pool = ProcessPoolExecutor(
+            self.jobs, mp_context=context, initializer=_start_worker, initargs=(self.queue,)
+        )
         for name in self.remote:
-            self.futures[name] = self.pool.submit(_run_named, name, *self.arguments, self.queue)
+            self.futures[name] = self.pool.submit(_run_named, name, *self.arguments)
         self.pumping = threading.Event()
         self.pump = threading.Thread(target=self._pump, daemon=True)
         self.pump.start()
@@ -345,4 +379,4 @@ class _Workers:
         self.pump.join()
         while self.update is not None and not self.queue.empty():  # the last reports
             self.update(self.queue.get())
-        self.manager.shutdown()
+        self.queue.close()
