@@ -226,11 +226,11 @@ class FormationParallelEnv(ParallelEnv):
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         agents = self.agents
         observations = result.observations[0]
-        obs = dict(zip(agents, observations))  # noqa: B905 (one row per agent, by construction)
-        rewards = dict(zip(agents, result.rewards[0].tolist()))  # noqa: B905 (the same)
+        obs = dict(zip(agents, observations, strict=True))
+        rewards = dict(zip(agents, result.rewards[0].tolist(), strict=True))
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated and not terminated)
-        infos = dict(zip(agents, follower_infos(result.info)))  # noqa: B905 (the same)
+        infos = dict(zip(agents, follower_infos(result.info), strict=True))
         if terminated or truncated:
             self.agents = []
         if self.render_mode == "human":
