@@ -135,14 +135,16 @@ def test_worker_processes_give_the_same_evaluation_as_one_process():
 _FORKED_RUN = """
 import json, sys
 import numpy as np
+import train.evaluate as E
 from formation_env.presets import get
-from train.evaluate import evaluate, start_method
-method = start_method()  # a fresh process: no thread, no torch, no threaded kernel yet
+seen, chosen = [], E.start_method
+E.start_method = lambda: seen.append(chosen()) or seen[-1]  # how the workers really start
 scenario = get("held_out").replace(episode_length=0.4)
-out = evaluate(["lpsi_io", "itvsmc", "smc"], scenario, episodes=6, seed=3, progress=True,
-               jobs=int(sys.argv[1]))
+for _ in range(2):  # a second call in the process forks too (no thread left behind)
+    out = E.evaluate(["lpsi_io", "itvsmc", "smc"], scenario, episodes=6, seed=3,
+                     progress=True, jobs=int(sys.argv[1]))
 raw = {k: {n: np.asarray(v).tolist() for n, v in m.items()} for k, m in out["raw"].items()}
-print(json.dumps({"method": method, "raw": raw}))
+print(json.dumps({"methods": seen, "raw": raw}))
 """
 
 
@@ -158,7 +160,9 @@ def test_forked_workers_give_the_same_evaluation_as_one_process():
         runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
         assert "evaluate" in done.stderr  # the progress bar, fed by the workers too
         assert "100%" in done.stderr
-    assert runs[1]["method"] == ("fork" if sys.platform.startswith("linux") else "spawn")
+    assert runs[0]["methods"] == []  # jobs=1: no workers
+    expected = "fork" if sys.platform.startswith("linux") else "spawn"
+    assert runs[1]["methods"] == [expected, expected]
     assert runs[0]["raw"] == runs[1]["raw"]
 
 

@@ -223,10 +223,8 @@ def evaluate(
         # tqdm's bar starts a monitor thread
         with _Workers(remote, base, episodes, seed, jobs, update if progress else None) as workers:
             if progress:
-                from tqdm.auto import tqdm
-
                 with lock:
-                    bar = tqdm(total=len(policies) * base.max_steps, desc="evaluate", unit="step")
+                    bar = _bar(len(policies) * base.max_steps)
                     bar.update(early[0])
             loaded = {path: agents.resolve(path) for path in models}
             _check(loaded, base, seed)
@@ -249,6 +247,19 @@ def evaluate(
         "summary": {label: summarize(metrics) for label, metrics in raw.items()},
         "raw": raw,
     }
+
+
+def _bar(total: int) -> Any:
+    """evaluate's progress bar, without tqdm's monitor thread (it would outlive the bar and
+    make the next call's workers spawn: :func:`start_method`)."""
+    from tqdm.auto import tqdm
+
+    interval = tqdm.monitor_interval
+    tqdm.monitor_interval = 0
+    try:
+        return tqdm(total=total, desc="evaluate", unit="step")
+    finally:
+        tqdm.monitor_interval = interval
 
 
 def _check(resolved: dict[str, Policy], base: Scenario, seed: int) -> None:
