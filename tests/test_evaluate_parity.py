@@ -186,3 +186,27 @@ def test_workers_are_spawned_where_a_fork_is_not_safe(monkeypatch):
     monkeypatch.setattr(threading, "active_count", lambda: 1)
     monkeypatch.setattr(parallel, "_is_initialized", True)
     assert start_method() == "spawn"  # the threaded kernel has run here
+
+
+def test_the_main_process_runs_on_one_kernel_thread_while_the_workers_run(monkeypatch):
+    import numba
+
+    import train.evaluate as evaluation
+
+    threads, run = [], evaluation.run_episodes
+
+    def recorded(*args, **kwargs):
+        threads.append(numba.get_num_threads())
+        return run(*args, **kwargs)
+
+    monkeypatch.setattr(evaluation, "run_episodes", recorded)
+    scenario = get("held_out").replace(episode_length=0.2)
+    policies = [baselines.make("lpsi_slip"), "lpsi_io"]  # a Policy object runs in this process
+    before = numba.get_num_threads()
+    runs = [evaluation.evaluate(policies, scenario, episodes=40, seed=2, progress=False, jobs=jobs)
+            for jobs in (1, 2)]  # fmt: skip
+    assert numba.get_num_threads() == before  # restored
+    assert threads[-1] == 1 and threads[0] == before  # jobs=2: one thread beside the workers
+    for label in runs[0]["policies"]:
+        for name, value in runs[0]["raw"][label].items():
+            np.testing.assert_array_equal(value, runs[1]["raw"][label][name], err_msg=label)

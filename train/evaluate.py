@@ -23,10 +23,11 @@ Summaries are mean ± 95% CI (Student t over episodes; Wilson interval for the b
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,7 @@ import numpy as np
 import agents
 from baselines.base import Policy
 from formation_env import reward as reward_module
+from formation_env.dynamics.kernel import PARALLEL_MIN_BATCH
 from formation_env.episode import EnvConfig, FormationEpisodes
 from formation_env.observe import formation_view
 from formation_env.presets import get as get_scenario
@@ -229,10 +231,14 @@ def evaluate(
             loaded = {path: agents.resolve(path) for path in models}
             _check(loaded, base, seed)
             resolved = {**ready, **loaded}
-            for label in labels:
-                if label not in remote:
-                    raw[label] = run_episodes(resolved[label], base, episodes, seed,
-                                              update if progress else None)  # fmt: skip
+            # the cores are the workers' too (a batch that runs the threaded kernel only: its
+            # threads' start would make a later call's workers spawn, see start_method)
+            threaded = bool(remote) and episodes >= PARALLEL_MIN_BATCH
+            with _kernel_threads(1 if threaded else None):
+                for label in labels:
+                    if label not in remote:
+                        raw[label] = run_episodes(resolved[label], base, episodes, seed,
+                                                  update if progress else None)  # fmt: skip
             raw.update(workers.results())
     finally:
         if bar is not None:
@@ -247,6 +253,25 @@ def evaluate(
         "summary": {label: summarize(metrics) for label, metrics in raw.items()},
         "raw": raw,
     }
+
+
+@contextlib.contextmanager
+def _kernel_threads(count: int | None) -> Iterator[None]:
+    """The compiled kernel's threads in this process set to ``count`` inside the block (None:
+    unchanged). While the workers run, one thread here: two threads that wait for each other at
+    every step of a kernel call on an oversubscribed machine cost ~1 s of evaluate's ~12. The
+    numbers do not depend on it (each formation is computed alone)."""
+    if count is None:
+        yield
+        return
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(count)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
 
 
 def _bar(total: int) -> Any:
