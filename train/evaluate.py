@@ -259,8 +259,9 @@ def evaluate(
 def _kernel_threads(count: int | None) -> Iterator[None]:
     """The compiled kernel's threads in this process set to ``count`` inside the block (None:
     unchanged). While the workers run, one thread here: two threads that wait for each other at
-    every step of a kernel call on an oversubscribed machine cost ~1 s of evaluate's ~12. The
-    numbers do not depend on it (each formation is computed alone)."""
+    every kernel call, on cores the workers use too, cost a median 0.35 s of the ~13.5 s
+    ``formation evaluate`` of docs/benchmarks.md. The numbers do not depend on it (each
+    formation is computed alone)."""
     if count is None:
         yield
         return
