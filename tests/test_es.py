@@ -275,6 +275,9 @@ def test_the_first_generation_explores_near_the_baseline():
 
 
 def test_worker_processes_change_nothing_but_the_speed(tmp_path):
+    import numba
+
+    threads = numba.get_num_threads()
     histories = {}
     for workers in (1, 2):
         config = ESConfig(
@@ -288,5 +291,6 @@ def test_worker_processes_change_nothing_but_the_speed(tmp_path):
         histories[workers] = [(row["reward"], row["procrustes_mean"]) for row in history]
     assert histories[1] == histories[2]  # the same members on the same episodes, bit for bit
     assert histories[1][-1] != histories[1][0]
+    assert numba.get_num_threads() == threads  # one kernel thread beside the workers, restored
     with pytest.raises(ValueError, match="ESConfig.workers = 3 must be a positive integer"):
         ESConfig(pairs=2, workers=3)

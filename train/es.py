@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from formation_env.episode import EnvConfig, FormationEpisodes, resolve
+from train.kernel_threads import set_kernel_threads
 
 ANCHORED_FIELDS = ("distance_error", "bearing_error", "distance_rate", "bearing_rate")
 """The observation entries that are 0 on the desired formation (its anchor)."""
@@ -390,6 +391,8 @@ def train(config: ESConfig) -> dict[str, Any]:
     adam_m, adam_v = np.zeros_like(theta), np.zeros_like(theta)
     bar = _bar(config)
     generation = 0
+    # beside the workers, one kernel thread here (train/kernel_threads.py)
+    threads = set_kernel_threads(1) if pool is not None else None
     try:
         for generation in range(1, config.generations + 1):
             noise = rng.standard_normal((config.pairs, population.size))
@@ -431,6 +434,8 @@ def train(config: ESConfig) -> dict[str, Any]:
             if over:
                 break
     finally:
+        if threads is not None:
+            set_kernel_threads(threads)
         if bar is not None:
             bar.close()
         if pool is not None:

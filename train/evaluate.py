@@ -23,11 +23,10 @@ Summaries are mean ± 95% CI (Student t over episodes; Wilson interval for the b
 
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -40,6 +39,7 @@ from formation_env.episode import EnvConfig, FormationEpisodes
 from formation_env.observe import formation_view
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
+from train.kernel_threads import kernel_threads
 
 METRICS = (
     "procrustes_mean",
@@ -234,7 +234,7 @@ def evaluate(
             # the cores are the workers' too (a batch that runs the threaded kernel only: its
             # threads' start would make a later call's workers spawn, see start_method)
             threaded = bool(remote) and episodes >= PARALLEL_MIN_BATCH
-            with _kernel_threads(1 if threaded else None):
+            with kernel_threads(1 if threaded else None):
                 for label in labels:
                     if label not in remote:
                         raw[label] = run_episodes(resolved[label], base, episodes, seed,
@@ -253,26 +253,6 @@ def evaluate(
         "summary": {label: summarize(metrics) for label, metrics in raw.items()},
         "raw": raw,
     }
-
-
-@contextlib.contextmanager
-def _kernel_threads(count: int | None) -> Iterator[None]:
-    """The compiled kernel's threads in this process set to ``count`` inside the block (None:
-    unchanged). While the workers run, one thread here: two threads that wait for each other at
-    every kernel call, on cores the workers use too, cost a median 0.35 s of the ~13.5 s
-    ``formation evaluate`` of docs/benchmarks.md. The numbers do not depend on it (each
-    formation is computed alone)."""
-    if count is None:
-        yield
-        return
-    import numba
-
-    before = numba.get_num_threads()
-    numba.set_num_threads(count)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(before)
 
 
 def _bar(total: int) -> Any:

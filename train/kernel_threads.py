@@ -1,0 +1,38 @@
+"""The compiled kernel's thread count for a block of work that shares the cores with worker
+processes (``formation evaluate``, ES training).
+
+Each process that runs a batch of 32 formations or more takes the threaded kernel, whose
+threads wait for each other at the end of every call. With several such processes on the
+same cores those threads are descheduled in turn, and the others wait for them: on the 2-core
+machine of docs/benchmarks.md one thread per process made ES training ~10% faster and
+``formation evaluate`` a median 0.35 s faster. The numbers do not depend on the thread count
+(each formation is computed alone).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+
+def set_kernel_threads(count: int) -> int:
+    """The kernel's threads in this process set to ``count``; the count before."""
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(count)
+    return before
+
+
+@contextlib.contextmanager
+def kernel_threads(count: int | None) -> Iterator[None]:
+    """The kernel's threads in this process set to ``count`` inside the block, restored after
+    (None: unchanged, and numba's threading layer not started)."""
+    if count is None:
+        yield
+        return
+    before = set_kernel_threads(count)
+    try:
+        yield
+    finally:
+        set_kernel_threads(before)
