@@ -132,7 +132,7 @@ def measured_view(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> Form
     """The view of ``sim`` over buffers that :func:`measure.measure` has just filled (made
     read-only here: the view is a snapshot). The model fields and ``mu`` are what the
     scenario's ``controller_model`` tells the laws (the plant's own by default)."""
-    return snapshot_view(sim, (sim.time, sim.leader_speed, sim.path_index, motion, errors))
+    return snapshot_view(sim, view_parts(sim, motion, errors))
 
 
 def view_parts(sim: BatchSim, motion: np.ndarray, errors: np.ndarray) -> tuple:

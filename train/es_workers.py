@@ -21,11 +21,10 @@ UNPAIRED_SEED_STRIDE = 7919
 
 
 def _serve(connection: Any, fields: dict[str, Any], members: int) -> None:
-    import numba
-
     from train.es import ESConfig, Families, MLPPopulation, training_families
+    from train.kernel_threads import set_kernel_threads
 
-    numba.set_num_threads(1)  # one of the parallel parts (train/kernel_threads.py)
+    set_kernel_threads(1)  # one of the parallel parts
 
     config = ESConfig(**fields)
     scenarios, env_config = training_families(config)

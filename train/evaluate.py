@@ -39,7 +39,7 @@ from formation_env.episode import EnvConfig, FormationEpisodes
 from formation_env.observe import formation_view
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
-from train.kernel_threads import kernel_threads
+from train.kernel_threads import kernel_threads, set_kernel_threads
 
 METRICS = (
     "procrustes_mean",
@@ -309,11 +309,9 @@ _PROGRESS: Any = None
 def _start_worker(progress: Any) -> None:
     """Each worker is one of the parallel parts: its kernel runs on one thread; ``progress``
     is the queue of its steps (inherited at the worker's start)."""
-    import numba
-
     global _PROGRESS
     _PROGRESS = progress
-    numba.set_num_threads(1)
+    set_kernel_threads(1)
 
 
 def start_method() -> str:

@@ -4,9 +4,9 @@ processes (``formation evaluate``, ES training).
 Each process that runs a batch of 32 formations or more takes the threaded kernel, whose
 threads wait for each other at the end of every call. With several such processes on the
 same cores those threads are descheduled in turn, and the others wait for them: on the 2-core
-machine of docs/benchmarks.md one thread per process made ES training ~10% faster and
-``formation evaluate`` a median 0.35 s faster. The numbers do not depend on the thread count
-(each formation is computed alone).
+machine of docs/benchmarks.md one thread per process made ES training about 6% faster
+(docs/training.md) and ``formation evaluate`` a median 0.35 s faster. The numbers do not
+depend on the thread count (each formation is computed alone).
 """
 
 from __future__ import annotations
