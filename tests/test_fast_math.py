@@ -37,6 +37,22 @@ def test_fast_sincos_matches_numpy(rng):
     assert rel.max() < 4e-16
 
 
+def test_fast_sin_matches_numpy(rng):
+    """sin alone (one polynomial on [−π/2, π/2] after a reduction by π), what the magic
+    formula's sin(C atan Φ) uses: within 2 ulps of numpy, and a few ulps relative near the
+    zeros at kπ (the reduction's three-part π)."""
+    x = _samples(rng)
+    x = np.concatenate([x[np.abs(x) < 1e5], np.pi * np.arange(-50, 51) + 1e-9])
+    got = fast_math.evaluate(x, "sin")[:, 0]
+    expected = np.sin(x)
+    assert np.max(np.abs(got - expected)) < 4e-16
+    assert np.max(np.abs(got - expected) / np.spacing(np.abs(expected))) <= 2.0
+    near_zero = (np.abs(expected) < 0.5) & (expected != 0.0)
+    rel = np.abs(got - expected)[near_zero] / np.abs(expected[near_zero])
+    assert rel.max() < 1e-15
+    assert not fast_math.evaluate(np.array([0.0, -0.0]), "sin")[:, 0].any()
+
+
 def test_divide_is_the_correctly_rounded_quotient(rng):
     """Markstein's corrected product gives the division's own bits (the kernel relies on it
     for its 1/m, 1/I, 1/Iw rows); significands near 1 and 2 are the hard cases."""

@@ -1,12 +1,15 @@
 """Compiled atan, sin and cos for the kernel's hot path, accurate to a few ulps.
 
 glibc's atan/sin/cos cost 10-20 ns a call from numba; the slip RHS needs seven arctangents,
-five sines and a cosine, so libm alone would cost ~150 ns per evaluation. These versions use
+four sines and a cosine, so libm alone would cost ~150 ns per evaluation. These versions use
 the classical argument reductions (atan: 1/x beyond tan 3π/8, (x−1)/(x+1) beyond tan π/8;
-sin/cos: k·π/2 with a three-part Cody-Waite π/2) and polynomials: a degree-10 Chebyshev fit of
-(atan t − t)/t³ in t² on [0, tan²(π/8)] (fit error 3e-17, computed with mpmath.chebyfit at 40
-digits) and the Taylor series of sin and cos on [−π/4, π/4] (truncation below 1e-17). The tests
-compare them with numpy over wide ranges (max error a few 1e-16 relative).
+sincos: k·π/2 with a three-part Cody-Waite π/2; sin alone: k·π with the same parts doubled)
+and polynomials: a degree-10 Chebyshev fit of (atan t − t)/t³ in t² on [0, tan²(π/8)] (fit
+error 3e-17, computed with mpmath.chebyfit at 40 digits), the Taylor series of sin and cos on
+[−π/4, π/4] for sincos (truncation below 1e-17), and that of sin on [−π/2, π/2] to x²¹ for sin
+alone (truncation 1.2e-18), which then evaluates one polynomial instead of two. Every Horner
+step is one FMA (:func:`fma`; numba contracts no ``a·b + c`` itself), rounded once. The tests
+compare them with numpy over wide ranges (max error a few 1e-16: 2 ulps for sin near ±π/2).
 """
 
 from __future__ import annotations
@@ -39,6 +42,23 @@ _TWO_OVER_PI = 0.6366197723675814
 _PIO2_A = 1.5707963267341256
 _PIO2_B = 6.077100506506192e-11
 _PIO2_C = 3.5215598651832e-27
+# π = _PI_A + _PI_B + _PI_C (twice the π/2 parts: exact); 1/(2n+1)! for n = 10, 9, .., 1
+_ONE_OVER_PI = 0.3183098861837907
+_PI_A = 2.0 * _PIO2_A
+_PI_B = 2.0 * _PIO2_B
+_PI_C = 2.0 * _PIO2_C
+_SIN_TAYLOR = (
+    1.0 / 51090942171709440000.0,
+    1.0 / 121645100408832000.0,
+    1.0 / 355687428096000.0,
+    1.0 / 1307674368000.0,
+    1.0 / 6227020800.0,
+    1.0 / 39916800.0,
+    1.0 / 362880.0,
+    1.0 / 5040.0,
+    1.0 / 120.0,
+    1.0 / 6.0,
+)
 
 
 @njit(cache=True, inline="always")
@@ -60,49 +80,45 @@ def fast_atan(x):
     t, base = _atan_reduction(x)
     z = t * t
     p = _ATAN_POLY[0]
-    p = p * z + _ATAN_POLY[1]
-    p = p * z + _ATAN_POLY[2]
-    p = p * z + _ATAN_POLY[3]
-    p = p * z + _ATAN_POLY[4]
-    p = p * z + _ATAN_POLY[5]
-    p = p * z + _ATAN_POLY[6]
-    p = p * z + _ATAN_POLY[7]
-    p = p * z + _ATAN_POLY[8]
-    p = p * z + _ATAN_POLY[9]
-    p = p * z + _ATAN_POLY[10]
-    result = base + (t + t * z * p)
+    p = fma(p, z, _ATAN_POLY[1])
+    p = fma(p, z, _ATAN_POLY[2])
+    p = fma(p, z, _ATAN_POLY[3])
+    p = fma(p, z, _ATAN_POLY[4])
+    p = fma(p, z, _ATAN_POLY[5])
+    p = fma(p, z, _ATAN_POLY[6])
+    p = fma(p, z, _ATAN_POLY[7])
+    p = fma(p, z, _ATAN_POLY[8])
+    p = fma(p, z, _ATAN_POLY[9])
+    p = fma(p, z, _ATAN_POLY[10])
+    result = base + fma(t * z, p, t)
     return -result if x < 0.0 else result
 
 
 @njit(cache=True, inline="always")
 def _sin_poly(r):
     z = r * r
-    return r + r * z * (
-        -1.0 / 6.0
-        + z * (1.0 / 120.0
-        + z * (-1.0 / 5040.0
-        + z * (1.0 / 362880.0
-        + z * (-1.0 / 39916800.0
-        + z * (1.0 / 6227020800.0
-        + z * (-1.0 / 1307674368000.0
-        + z * (1.0 / 355687428096000.0)))))))
-    )  # fmt: skip
+    p = fma(z, 1.0 / 355687428096000.0, -1.0 / 1307674368000.0)
+    p = fma(p, z, 1.0 / 6227020800.0)
+    p = fma(p, z, -1.0 / 39916800.0)
+    p = fma(p, z, 1.0 / 362880.0)
+    p = fma(p, z, -1.0 / 5040.0)
+    p = fma(p, z, 1.0 / 120.0)
+    p = fma(p, z, -1.0 / 6.0)
+    return fma(r * z, p, r)
 
 
 @njit(cache=True, inline="always")
 def _cos_poly(r):
     z = r * r
-    return 1.0 + z * (
-        -0.5
-        + z * (1.0 / 24.0
-        + z * (-1.0 / 720.0
-        + z * (1.0 / 40320.0
-        + z * (-1.0 / 3628800.0
-        + z * (1.0 / 479001600.0
-        + z * (-1.0 / 87178291200.0
-        + z * (1.0 / 20922789888000.0
-        + z * (-1.0 / 6402373705728000.0))))))))
-    )  # fmt: skip
+    q = fma(z, -1.0 / 6402373705728000.0, 1.0 / 20922789888000.0)
+    q = fma(q, z, -1.0 / 87178291200.0)
+    q = fma(q, z, 1.0 / 479001600.0)
+    q = fma(q, z, -1.0 / 3628800.0)
+    q = fma(q, z, 1.0 / 40320.0)
+    q = fma(q, z, -1.0 / 720.0)
+    q = fma(q, z, 1.0 / 24.0)
+    q = fma(q, z, -0.5)
+    return fma(z, q, 1.0)
 
 
 @njit(cache=True, inline="always")
@@ -134,12 +150,31 @@ def fast_sincos_wide(x):
 
 @njit(cache=True, inline="always")
 def fast_sin(x):
-    return fast_sincos(x)[0]
+    """sin x for a float x with |x| < 1e6, one polynomial: x reduced by k·π (a three-part
+    Cody-Waite π, exact there) to r in [−π/2, π/2], sin x = (−1)^k sin r, with the Taylor series
+    of sin r to r²¹ (truncation 1.2e-18 at π/2). Half the work of :func:`fast_sincos`, which
+    evaluates both sin and cos on [−π/4, π/4] to select one. Branch-free, no integer
+    conversion (the parity of k from k/2), so that lane loops vectorise."""
+    k = np.floor(x * _ONE_OVER_PI + 0.5)
+    r = ((x - k * _PI_A) - k * _PI_B) - k * _PI_C
+    z = r * r
+    p = fma(z, _SIN_TAYLOR[0], -_SIN_TAYLOR[1])
+    p = fma(p, z, _SIN_TAYLOR[2])
+    p = fma(p, z, -_SIN_TAYLOR[3])
+    p = fma(p, z, _SIN_TAYLOR[4])
+    p = fma(p, z, -_SIN_TAYLOR[5])
+    p = fma(p, z, _SIN_TAYLOR[6])
+    p = fma(p, z, -_SIN_TAYLOR[7])
+    p = fma(p, z, _SIN_TAYLOR[8])
+    p = fma(p, z, -_SIN_TAYLOR[9])
+    s = fma(r * z, p, r)
+    half = 0.5 * k
+    return -s if half != np.floor(half) else s
 
 
-@njit(cache=True, inline="always")
-def fast_sin_wide(x):
-    return fast_sincos_wide(x)[0]
+fast_sin_wide = fast_sin
+"""The phased lane loops' sine: fast_sin itself (it has no integer conversion to keep a loop
+scalar)."""
 
 
 @njit(cache=True, inline="always")
@@ -192,6 +227,9 @@ def _evaluate(values, which):
             out[i, 0], out[i, 1] = fast_sincos(values[i])
         elif which == 4:
             out[i, 0], out[i, 1] = fast_sincos_wide(values[i])
+        elif which == 5:
+            out[i, 0] = fast_sin(values[i])
+            out[i, 1] = 0.0
         elif which == 2:
             out[i, 0] = approx_atan(values[i])
             out[i, 1] = 0.0
@@ -270,10 +308,17 @@ def divide_all(numerators, denominators):
     return out
 
 
-_FUNCTIONS = {"atan": 0, "sincos": 1, "approx_atan": 2, "approx_sincos": 3, "sincos_wide": 4}
+_FUNCTIONS = {
+    "atan": 0,
+    "sincos": 1,
+    "approx_atan": 2,
+    "approx_sincos": 3,
+    "sincos_wide": 4,
+    "sin": 5,
+}
 
 
 def evaluate(values: np.ndarray, function: str) -> np.ndarray:
-    """Evaluate "atan" (→ (n, 2) with atan in column 0) or "sincos" (or their "approx_"
-    variants, or "sincos_wide") over a 1-D array (tests)."""
+    """Evaluate "atan" or "sin" (→ (n, 2), the value in column 0) or "sincos" (or the
+    "approx_" variants of atan and sincos, or "sincos_wide") over a 1-D array (tests)."""
     return _evaluate(np.ascontiguousarray(values, dtype=float), _FUNCTIONS[function])
