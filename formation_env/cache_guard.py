@@ -46,15 +46,19 @@ def shared_cache_folders() -> list[Path]:
 
 
 def cache_folders(roots: Iterable[Path]) -> list[Path]:
-    """Where numba keeps the cache of these packages: ``__pycache__`` beside the sources, and
+    """Where numba keeps the cache of these packages in this process: under NUMBA_CACHE_DIR
+    when it is set (numba then reads and writes nowhere else, and the cache beside the sources
+    keeps its own stamp: a run with a fresh NUMBA_CACHE_DIR leaves it as it is); otherwise
+    ``__pycache__`` beside the sources and the user-wide folder. Under a shared folder, only
     the folder numba derives for each source folder (its name and a hash of its absolute
-    path) under :func:`shared_cache_folders` — nothing else there is touched."""
+    path) — nothing else there is touched."""
     from numba.core.caching import _CacheLocator
 
     roots = list(roots)
-    folders = [p for root in roots for p in root.rglob("__pycache__")]
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    folders = [] if user else [p for root in roots for p in root.rglob("__pycache__")]
     sources = sorted({p.parent.resolve() for root in roots for p in root.rglob("*.py")})
-    for base in shared_cache_folders():
+    for base in shared_cache_folders()[:1] if user else shared_cache_folders():
         for source in sources:
             folder = base / _CacheLocator.get_suitable_cache_subpath(str(source / "any.py"))
             if folder.is_dir():

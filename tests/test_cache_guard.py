@@ -63,6 +63,23 @@ def test_numba_cache_dir_entries_are_cleared_and_nothing_else(tmp_path, monkeypa
     assert (other / "z.f-1.py311.nbi").exists()
 
 
+def test_a_fresh_numba_cache_dir_leaves_the_cache_beside_the_sources(tmp_path, monkeypatch):
+    """A process under NUMBA_CACHE_DIR caches only there: its guard clears only there, and the
+    cache beside the sources stays valid under its own stamp (benchmarks/core.py times a first
+    compile this way; it had wiped the user's warm cache)."""
+    root = _package(tmp_path)
+    files, _ = _cache_files(root)
+    assert cache_guard.guard([root], root / "__pycache__")  # no stamp yet: cleared once
+    files, _ = _cache_files(root)
+    assert not cache_guard.guard([root], root / "__pycache__")
+    monkeypatch.setitem(os.environ, "NUMBA_CACHE_DIR", str(tmp_path / "fresh"))
+    assert not cache_guard.guard([root], tmp_path / "fresh" / "pkg")  # nothing to clear there
+    assert all(p.exists() for p in files)
+    monkeypatch.delitem(os.environ, "NUMBA_CACHE_DIR")
+    assert not cache_guard.guard([root], root / "__pycache__")
+    assert all(p.exists() for p in files)
+
+
 def test_a_read_only_package_keeps_its_stamp_in_the_shared_cache(tmp_path, monkeypatch):
     root = _package(tmp_path)
     (root / "__pycache__").rmdir()

@@ -133,3 +133,76 @@ def test_the_small_batch_kernel_gives_the_serial_kernels_bits(batch):
         for sim in sims:
             sim.step(actions)
     np.testing.assert_array_equal(sims[0].state, sims[1].state)
+
+
+def _compiled_closures():
+    """Every compiled, not inlined function reachable from the kernel's integrators' closure
+    cells: {qualified name: set of the Python functions compiled under it}."""
+    from numba.core.registry import CPUDispatcher
+
+    from formation_env.dynamics import kernel
+
+    names, seen = {}, set()
+    todo = [
+        getattr(kernel, n) for n in dir(kernel) if isinstance(getattr(kernel, n), CPUDispatcher)
+    ]
+    while todo:
+        item = todo.pop()
+        if isinstance(item, tuple):
+            todo.extend(item)
+            continue
+        if not isinstance(item, CPUDispatcher) or id(item) in seen:
+            continue
+        seen.add(id(item))
+        if item.targetoptions.get("inline") != "always":
+            names.setdefault(item.py_func.__qualname__, set()).add(item.py_func)
+        todo.extend(cell.cell_contents for cell in item.py_func.__closure__ or ())
+    return names
+
+
+def test_every_compiled_closure_of_the_kernel_has_a_name_of_its_own():
+    """numba names cached machine code by qualified name and a per-process counter: two
+    closures under one name, compiled in two processes, could share a symbol, and a process
+    loading both linked one for both (the fast_rhs kernel ran the exact RHS)."""
+    names = _compiled_closures()
+    assert sum(1 for n in names if "<locals>" in n) >= 4 * 4 + 4  # the stages, the integrators
+    shared = {n: len(f) for n, f in names.items() if len(f) > 1}
+    assert not shared
+
+
+HASHES = """
+import hashlib, sys
+import numpy as np
+from formation_env import BatchSim, SimParams, get_scenario
+for fast, batch in [(f == "fast", int(b)) for f, b in (a.split(":") for a in sys.argv[1:])]:
+    scenario = get_scenario("paper_b_mu03").replace(
+        sim=SimParams(physics_dt=1e-3, control_dt=0.02, fast_rhs=fast))
+    sim = BatchSim(scenario, batch_size=batch, seed=0)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        sim.step(np.repeat(rng.uniform(-4, 4, size=(1, 3, 2)), batch, axis=0))
+    print(hashlib.sha256(sim.state[0].tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.slow
+def test_kernels_compiled_in_different_processes_load_together_unmixed(tmp_path):
+    """The exact kernel compiled in one process, the fast_rhs one in another (one cache
+    folder); a third loads both (and compiles their serial chains around the cached chunk
+    functions): each gives its own results, those of a process with a cache of its own."""
+    import os
+    import subprocess
+    import sys
+
+    def hashes(cache, *runs):
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / cache)}
+        out = subprocess.run([sys.executable, "-c", HASHES, *runs], env=env, check=True,
+                             capture_output=True, text=True)  # fmt: skip
+        return out.stdout.split()
+
+    (exact,) = hashes("shared", "exact:64")
+    (fast,) = hashes("shared", "fast:64")
+    together = hashes("shared", "exact:20", "fast:20", "exact:64", "fast:64")
+    alone = hashes("own", "exact:20", "fast:20")
+    assert exact != fast
+    assert together == [*alone, exact, fast]

@@ -163,20 +163,33 @@ def _rk_update(work, i, d, final, keep, weight, step):
             work[_at(_T + j, i)] = x + step * d[j]
 
 
-def _make_integrator(rhs_at, make_wide_stage=None, small_lanes=True):
+def _compiled_closure(function, variant: str):
+    """``njit(cache=True, error_model="numpy")`` of a closure under a qualified name of its own
+    (``variant`` appended: one name per closure made). numba names a cached function's machine
+    code by its qualified name and a counter that every process starts afresh, so two closures
+    of one factory (the exact and the fast_rhs stage, two RK stages, the slip and the rigid
+    integrator) compiled in different processes could carry the same symbol; a process that
+    loaded both from the cache linked one of them for both (the fast_rhs kernel ran the exact
+    RHS: tests/test_kernel.py). Distinct names give distinct symbols, and cache files of their
+    own."""
+    function.__qualname__ = f"{function.__qualname__}_{variant}"
+    return njit(cache=True, error_model="numpy")(function)
+
+
+def _make_integrator(rhs_at, variant: str, make_wide_stage=None, small_lanes=True):
     """The substep loop for one plant, over ``rhs_at(work, src, i)`` → the 8 derivatives at lane
     ``i`` of the state stored from row ``src``. Every stage is its own lane loop with constant
-    rows (no branch inside), which is what lets LLVM vectorise it."""
+    rows (no branch inside), which is what lets LLVM vectorise it. ``variant`` names its
+    closures (:func:`_compiled_closure`)."""
 
     def make_lane_stage(src, final):
-        @njit(cache=True, error_model="numpy")
         def stage(work, lanes, keep, weight, step):
             # not final: K = keep·K + weight·d, T = X + step·d;  final: X = X + step·(K + d)
             # (the min() bounds the trip count by LANES: LLVM then proves the rows disjoint)
             for i in range(min(lanes, LANES)):
                 _rk_update(work, i, rhs_at(work, src, i), final, keep, weight, step)
 
-        return stage
+        return _compiled_closure(stage, f"{variant}_{src}_{int(final)}")
 
     def make_stage(src, final):
         lane_stage = make_lane_stage(src, final)
@@ -186,19 +199,17 @@ def _make_integrator(rhs_at, make_wide_stage=None, small_lanes=True):
         if not small_lanes:
             return wide_stage
 
-        @njit(cache=True, error_model="numpy")
         def stage(work, lanes, keep, weight, step):
             if lanes >= WIDE_LANES:
                 wide_stage(work, lanes, keep, weight, step)
             else:
                 lane_stage(work, lanes, keep, weight, step)
 
-        return stage
+        return _compiled_closure(stage, f"{variant}_{src}_{int(final)}")
 
     from_state, from_stage = make_stage(_X, False), make_stage(_T, False)
     final_from_stage, final_from_state = make_stage(_T, True), make_stage(_X, True)
 
-    @njit(cache=True, error_model="numpy")
     def integrate(work, lanes, dt, substeps, rk4):
         for _ in range(substeps):
             _torques(work, lanes, dt)
@@ -210,7 +221,7 @@ def _make_integrator(rhs_at, make_wide_stage=None, small_lanes=True):
             else:  # explicit Euler, K kept at zero: X = X + dt·f(X)
                 final_from_state(work, lanes, 0.0, 0.0, dt)
 
-    return integrate
+    return _compiled_closure(integrate, variant)
 
 
 @njit(cache=True, inline="always")
@@ -325,15 +336,14 @@ def _make_slip_integrator():
     instructions for 4 lanes) is one long chain of dependent divisions and polynomials per
     iteration, longer than the out-of-order window, so the core waited on latencies; short
     loops overlap their iterations. Every lane computes the same operations in the same
-    order as slip_rhs_compiled (no FMA contraction): the results are the same bits.
+    order as slip_rhs_compiled (FMAs only where fast_math writes them): the same bits.
 
     Below WIDE_LANES active lanes the one-loop stage of _make_integrator runs instead (with
     256-bit vectors over lanes rounded to SIMD_ROUND): the phased loops ran slower there."""
 
-    def make_stage(src, final, phases):
+    def make_stage(src, final, phases, variant):
         inputs, slip_angle, magic_phi, magic_atan, magic_sin = phases
 
-        @njit(cache=True, error_model="numpy")
         def stage(work, lanes, keep, weight, step):
             _prefer_512_bit()
             n = min(lanes, LANES)
@@ -353,19 +363,24 @@ def _make_slip_integrator():
             for i in range(n):
                 _slip_update(work, src, i, final, keep, weight, step)
 
-        return stage
+        return _compiled_closure(stage, f"{variant}_{src}_{int(final)}")
 
-    exact = _make_integrator(_slip_at, lambda src, final: make_stage(src, final, _SLIP_PHASES))
+    exact = _make_integrator(
+        _slip_at, "slip", lambda src, final: make_stage(src, final, _SLIP_PHASES, "slip")
+    )
     fast = _make_integrator(
-        _slip_at, lambda src, final: make_stage(src, final, _FAST_SLIP_PHASES), small_lanes=False
+        _slip_at,
+        "slip_fast",
+        lambda src, final: make_stage(src, final, _FAST_SLIP_PHASES, "slip_fast"),
+        small_lanes=False,
     )
     return exact, fast
 
 
 _integrate_slip, _integrate_slip_fast = _make_slip_integrator()
-_integrate_slip_small = _make_integrator(_slip_at)
+_integrate_slip_small = _make_integrator(_slip_at, "slip_small")
 """The one-loop stage alone: what _integrate_slip runs below WIDE_LANES active lanes."""
-_integrate_rigid = _make_integrator(_rigid_at)
+_integrate_rigid = _make_integrator(_rigid_at, "rigid")
 
 
 @njit(cache=True, inline="always")
