@@ -45,20 +45,19 @@ def shared_cache_folders() -> list[Path]:
     return [Path(p) for p in (user, wide) if p]
 
 
-def cache_folders(roots: Iterable[Path]) -> list[Path]:
-    """Where numba keeps the cache of these packages in this process: under NUMBA_CACHE_DIR
-    when it is set (numba then reads and writes nowhere else, and the cache beside the sources
-    keeps its own stamp: a run with a fresh NUMBA_CACHE_DIR leaves it as it is); otherwise
-    ``__pycache__`` beside the sources and the user-wide folder. Under a shared folder, only
+def cache_folders(roots: Iterable[Path], only_numba_cache_dir: bool = False) -> list[Path]:
+    """Where numba keeps the cache of these packages: ``__pycache__`` beside the sources, and
     the folder numba derives for each source folder (its name and a hash of its absolute
-    path) — nothing else there is touched."""
+    path) under :func:`shared_cache_folders` — nothing else there is touched. With
+    ``only_numba_cache_dir``, only those under NUMBA_CACHE_DIR (where numba caches when that
+    folder is usable: it then reads and writes nowhere else)."""
     from numba.core.caching import _CacheLocator
 
     roots = list(roots)
-    user = os.environ.get("NUMBA_CACHE_DIR")
-    folders = [] if user else [p for root in roots for p in root.rglob("__pycache__")]
+    folders = [] if only_numba_cache_dir else [p for r in roots for p in r.rglob("__pycache__")]
     sources = sorted({p.parent.resolve() for root in roots for p in root.rglob("*.py")})
-    for base in shared_cache_folders()[:1] if user else shared_cache_folders():
+    shared = shared_cache_folders()
+    for base in shared[:1] if only_numba_cache_dir else shared:
         for source in sources:
             folder = base / _CacheLocator.get_suitable_cache_subpath(str(source / "any.py"))
             if folder.is_dir():
@@ -77,8 +76,14 @@ def guard(roots: Iterable[Path], stamp_folder: Path) -> bool:
             return False
     except OSError:
         pass  # no stamp yet: a fresh install, or a cache from before the guard
+    # A stamp under a usable NUMBA_CACHE_DIR covers only the cache there: the cache beside the
+    # sources keeps its own stamp (a run with a fresh NUMBA_CACHE_DIR leaves it as it is). An
+    # unusable NUMBA_CACHE_DIR (numba then falls back to the other locations, and so does the
+    # stamp) clears them all.
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    only_user = bool(user) and Path(stamp_folder).resolve().is_relative_to(Path(user).resolve())
     cleared = False
-    for folder in cache_folders(roots):
+    for folder in cache_folders(roots, only_user):
         for path in folder.glob("*"):
             if path.suffix in CACHE_SUFFIXES:
                 try:

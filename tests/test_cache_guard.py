@@ -4,7 +4,16 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from formation_env import cache_guard
+
+
+@pytest.fixture(autouse=True)
+def _no_numba_cache_dir(monkeypatch):
+    """The tests set NUMBA_CACHE_DIR themselves where they need it (a developer's own would
+    change where the guard looks)."""
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
 
 
 def _package(tmp_path, name="pkg"):
@@ -78,6 +87,23 @@ def test_a_fresh_numba_cache_dir_leaves_the_cache_beside_the_sources(tmp_path, m
     monkeypatch.delitem(os.environ, "NUMBA_CACHE_DIR")
     assert not cache_guard.guard([root], root / "__pycache__")
     assert all(p.exists() for p in files)
+
+
+def test_an_unusable_numba_cache_dir_clears_where_numba_falls_back_to(tmp_path, monkeypatch):
+    """NUMBA_CACHE_DIR inside a regular file: numba caches beside the sources instead, the
+    stamp goes there, and a source change clears the cache there."""
+    root = _package(tmp_path)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    monkeypatch.setitem(os.environ, "NUMBA_CACHE_DIR", str(blocker / "cache"))
+    folder = cache_guard.stamp_folder(root)
+    assert folder == root / "__pycache__"
+    cache_guard.guard([root], folder)
+    files, _ = _cache_files(root)
+    assert not cache_guard.guard([root], folder)
+    (root / "a.py").write_text("X = 2\n")
+    assert cache_guard.guard([root], folder)
+    assert not any(p.exists() for p in files)
 
 
 def test_a_read_only_package_keeps_its_stamp_in_the_shared_cache(tmp_path, monkeypatch):

@@ -51,6 +51,10 @@ def test_fast_sin_matches_numpy(rng):
     rel = np.abs(got - expected)[near_zero] / np.abs(expected[near_zero])
     assert rel.max() < 1e-15
     assert not fast_math.evaluate(np.array([0.0, -0.0]), "sin")[:, 0].any()
+    # the floats nearest kπ for large k: sin is ~1e-11 there, and the reduction must be exact
+    near_pi = np.pi * rng.integers(1, 318_000, 20_000).astype(float)
+    got, expected = fast_math.evaluate(near_pi, "sin")[:, 0], np.sin(near_pi)
+    assert np.max(np.abs(got - expected) / np.spacing(np.abs(expected))) <= 2.0
 
 
 def test_divide_is_the_correctly_rounded_quotient(rng):

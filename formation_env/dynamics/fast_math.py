@@ -38,7 +38,7 @@ _TAN_PI_8 = 0.41421356237309503
 _PI_4 = 0.7853981633974483
 _PI_2 = 1.5707963267948966
 _TWO_OVER_PI = 0.6366197723675814
-# π/2 = _PIO2_A + _PIO2_B + _PIO2_C, _PIO2_A with 33 significant bits so that k·_PIO2_A is exact.
+# π/2 = _PIO2_A + _PIO2_B + _PIO2_C, _PIO2_A with 31 significant bits so that k·_PIO2_A is exact.
 _PIO2_A = 1.5707963267341256
 _PIO2_B = 6.077100506506192e-11
 _PIO2_C = 3.5215598651832e-27
@@ -123,7 +123,9 @@ def _cos_poly(r):
 
 @njit(cache=True, inline="always")
 def fast_sincos(x):
-    """(sin x, cos x) for a float x with |x| < 1e6 (the reduction is exact there). Branch-free."""
+    """(sin x, cos x) for a float x with |x| < 1e6 (the reduction's absolute error is below
+    1e-21 there; relative to the value near the zeros of large x it is coarser, unlike
+    :func:`fast_sin`'s). Branch-free."""
     k = np.floor(x * _TWO_OVER_PI + 0.5)
     r = ((x - k * _PIO2_A) - k * _PIO2_B) - k * _PIO2_C
     s, c = _sin_poly(r), _cos_poly(r)
@@ -151,12 +153,13 @@ def fast_sincos_wide(x):
 @njit(cache=True, inline="always")
 def fast_sin(x):
     """sin x for a float x with |x| < 1e6, one polynomial: x reduced by k·π (a three-part
-    Cody-Waite π, exact there) to r in [−π/2, π/2], sin x = (−1)^k sin r, with the Taylor series
+    Cody-Waite π, its last two parts subtracted in FMAs: within 2 ulps there, near the zeros
+    kπ too) to r in [−π/2, π/2], sin x = (−1)^k sin r, with the Taylor series
     of sin r to r²¹ (truncation 1.2e-18 at π/2). Half the work of :func:`fast_sincos`, which
     evaluates both sin and cos on [−π/4, π/4] to select one. Branch-free, no integer
     conversion (the parity of k from k/2), so that lane loops vectorise."""
     k = np.floor(x * _ONE_OVER_PI + 0.5)
-    r = ((x - k * _PI_A) - k * _PI_B) - k * _PI_C
+    r = fma(-k, _PI_C, fma(-k, _PI_B, x - k * _PI_A))  # k·_PI_B, k·_PI_C not rounded apart
     z = r * r
     p = fma(z, _SIN_TAYLOR[0], -_SIN_TAYLOR[1])
     p = fma(p, z, _SIN_TAYLOR[2])

@@ -170,10 +170,17 @@ def _compiled_closure(function, variant: str):
     of one factory (the exact and the fast_rhs stage, two RK stages, the slip and the rigid
     integrator) compiled in different processes could carry the same symbol; a process that
     loaded both from the cache linked one of them for both (the fast_rhs kernel ran the exact
-    RHS: tests/test_kernel.py). Distinct names give distinct symbols, and cache files of their
-    own."""
+    RHS: tests/test_kernel.py). Distinct names give distinct symbols. (The closures' own cache
+    entries are not reused across processes: numba keys a closure by its cells' pickle, and a
+    pickled dispatcher carries a random id; their code is cached inside their module-level
+    callers', e.g. ``_advance_chunk_exact``.)"""
     function.__qualname__ = f"{function.__qualname__}_{variant}"
     return njit(cache=True, error_model="numpy")(function)
+
+
+_LANE_STAGES: dict = {}
+"""The one-loop RK stages by (plant RHS, source row, final): the slip plant's default
+integrator and its small-batch one share theirs (compiled once, not once per integrator)."""
 
 
 def _make_integrator(rhs_at, variant: str, make_wide_stage=None, small_lanes=True):
@@ -183,13 +190,19 @@ def _make_integrator(rhs_at, variant: str, make_wide_stage=None, small_lanes=Tru
     closures (:func:`_compiled_closure`)."""
 
     def make_lane_stage(src, final):
+        key = (rhs_at, src, final)  # one per plant RHS, shared by the integrators that use it
+        if key in _LANE_STAGES:
+            return _LANE_STAGES[key]
+
         def stage(work, lanes, keep, weight, step):
             # not final: K = keep·K + weight·d, T = X + step·d;  final: X = X + step·(K + d)
             # (the min() bounds the trip count by LANES: LLVM then proves the rows disjoint)
             for i in range(min(lanes, LANES)):
                 _rk_update(work, i, rhs_at(work, src, i), final, keep, weight, step)
 
-        return _compiled_closure(stage, f"{variant}_{src}_{int(final)}")
+        plant = rhs_at.py_func.__name__.strip("_")
+        _LANE_STAGES[key] = _compiled_closure(stage, f"{plant}_{src}_{int(final)}")
+        return _LANE_STAGES[key]
 
     def make_stage(src, final):
         lane_stage = make_lane_stage(src, final)
