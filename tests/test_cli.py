@@ -122,3 +122,32 @@ def test_evaluate_under_sensor_noise_and_delay(tmp_path, capsys):
     quiet, noisy = (runs[k]["summary"]["lpsi_slip"]["all"]["procrustes_mean"]["mean"]
                     for k in ("none", "high"))  # fmt: skip
     assert noisy != quiet  # every policy met the noise and the delay
+
+
+def test_the_console_script_ends_evaluate_at_once_with_its_output_complete(tmp_path):
+    """`formation evaluate` skips the interpreter's teardown (train.command.entry): its
+    piped stdout still arrives whole, its files are written, its exit code is main's; another
+    command ends the normal way (its atexit handlers run)."""
+    import subprocess
+    import sys
+
+    script = ("import atexit, sys\nfrom train.command import entry\n"
+              "atexit.register(lambda: print('teardown', file=sys.stderr))\n"
+              "sys.argv = ['formation', *sys.argv[1:]]\nentry()\n")  # fmt: skip
+    out = tmp_path / "eval"
+    run = subprocess.run(
+        [sys.executable, "-c", script, "evaluate", "--policies", "lpsi_kinematic", "--episodes",
+         "2", "--scenarios", "held_out", "--out", str(out)],
+        capture_output=True, text=True, cwd=tmp_path,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.rstrip().endswith("distortion_vs_time.png, metric_vs_mu.png")
+    assert json.loads((out / "results.json").read_text())["episodes"] == 2
+    assert "teardown" not in run.stderr
+    failed = subprocess.run([sys.executable, "-c", script, "evaluate", "--episodes", "0"],
+                            capture_output=True, text=True, cwd=tmp_path)  # fmt: skip
+    assert failed.returncode == 1 and "teardown" not in failed.stderr
+    listed = subprocess.run([sys.executable, "-c", script, "scenarios"], capture_output=True,
+                            text=True, cwd=tmp_path)  # fmt: skip
+    assert listed.returncode == 0 and "held_out" in listed.stdout
+    assert "teardown" in listed.stderr

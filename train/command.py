@@ -5,6 +5,7 @@ lazily, so ``formation --help`` loads nothing heavy."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -180,5 +181,25 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+FAST_EXIT = frozenset({"evaluate"})
+"""Commands whose process ends without the interpreter's teardown (:func:`entry`)."""
+
+
+def entry() -> None:
+    """The ``formation`` console script: :func:`main`, then the exit. After a command of
+    :data:`FAST_EXIT` the process ends at once (``os._exit``, stdout and stderr flushed first)
+    instead of tearing the interpreter down: with PyTorch, SB3, numba and matplotlib loaded
+    that took 0.7–1.2 s of a 10 s ``formation evaluate``. Everything such a command writes is
+    closed by then and its worker processes joined; an exception still ends the normal way
+    (its traceback, atexit handlers)."""
+    code = main()
+    command = next((a for a in sys.argv[1:] if not a.startswith("-")), None)
+    if command in FAST_EXIT:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
