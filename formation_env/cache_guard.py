@@ -80,10 +80,8 @@ def guard(roots: Iterable[Path], stamp_folder: Path) -> bool:
     # sources keeps its own stamp (a run with a fresh NUMBA_CACHE_DIR leaves it as it is). An
     # unusable NUMBA_CACHE_DIR (numba then falls back to the other locations, and so does the
     # stamp) clears them all.
-    user = os.environ.get("NUMBA_CACHE_DIR")
-    only_user = bool(user) and Path(stamp_folder).resolve().is_relative_to(Path(user).resolve())
     cleared = False
-    for folder in cache_folders(roots, only_user):
+    for folder in cache_folders(roots, _in_numba_cache_dir(stamp_folder)):
         for path in folder.glob("*"):
             if path.suffix in CACHE_SUFFIXES:
                 try:
@@ -97,6 +95,16 @@ def guard(roots: Iterable[Path], stamp_folder: Path) -> bool:
     except OSError:
         pass
     return cleared
+
+
+def _in_numba_cache_dir(stamp_folder: Path | None) -> bool:
+    """Whether ``stamp_folder`` is one of the folders numba derives directly under
+    NUMBA_CACHE_DIR (numba then caches there and nowhere else); a stamp elsewhere, even in a
+    folder below NUMBA_CACHE_DIR (a checkout inside it), covers the other locations."""
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    if not user or stamp_folder is None:
+        return False
+    return Path(stamp_folder).resolve().parent == Path(user).resolve()
 
 
 def packages() -> list[Path]:
@@ -149,6 +157,10 @@ def stamp_folder(root: Path) -> Path | None:
 def is_warm() -> bool:
     """Whether the compiled cache of the installed package holds entries (False on a fresh
     install or after a source change: the next run compiles first — commands say so)."""
+    roots = packages()
+    only_user = _in_numba_cache_dir(stamp_folder(roots[0]))
     return any(
-        path.suffix == ".nbi" for folder in cache_folders(packages()) for path in folder.glob("*")
+        path.suffix == ".nbi"
+        for folder in cache_folders(roots, only_user)
+        for path in folder.glob("*")
     )

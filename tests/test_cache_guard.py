@@ -8,12 +8,20 @@ import pytest
 
 from formation_env import cache_guard
 
+_DEVELOPERS = os.environ.get("NUMBA_CACHE_DIR")
+"""A developer's own NUMBA_CACHE_DIR: where numba caches in this process (fixed at import)."""
+
 
 @pytest.fixture(autouse=True)
 def _no_numba_cache_dir(monkeypatch):
     """The tests set NUMBA_CACHE_DIR themselves where they need it (a developer's own would
-    change where the guard looks)."""
+    change where the guard looks); those about the installed package keep the developer's."""
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+
+
+def _installed_cache_dir(monkeypatch):
+    if _DEVELOPERS is not None:
+        monkeypatch.setitem(os.environ, "NUMBA_CACHE_DIR", _DEVELOPERS)
 
 
 def _package(tmp_path, name="pkg"):
@@ -106,6 +114,20 @@ def test_an_unusable_numba_cache_dir_clears_where_numba_falls_back_to(tmp_path, 
     assert not any(p.exists() for p in files)
 
 
+def test_a_checkout_inside_numba_cache_dir_is_still_cleared_beside_its_sources(
+    tmp_path, monkeypatch
+):
+    """A stamp beside the sources (numba could not use NUMBA_CACHE_DIR) covers the cache
+    there, even when the checkout lies below NUMBA_CACHE_DIR."""
+    root = _package(tmp_path)
+    monkeypatch.setitem(os.environ, "NUMBA_CACHE_DIR", str(tmp_path))
+    cache_guard.guard([root], root / "__pycache__")
+    files, _ = _cache_files(root)
+    (root / "a.py").write_text("X = 5\n")
+    assert cache_guard.guard([root], root / "__pycache__")
+    assert not any(p.exists() for p in files)
+
+
 def test_a_read_only_package_keeps_its_stamp_in_the_shared_cache(tmp_path, monkeypatch):
     root = _package(tmp_path)
     (root / "__pycache__").rmdir()
@@ -119,19 +141,21 @@ def test_a_read_only_package_keeps_its_stamp_in_the_shared_cache(tmp_path, monke
     assert folder is not None and folder.is_relative_to(tmp_path / "xdg")
 
 
-def test_the_installed_packages_are_guarded():
+def test_the_installed_packages_are_guarded(monkeypatch):
+    _installed_cache_dir(monkeypatch)
     roots = cache_guard.packages()
     assert [r.name for r in roots][:1] == ["formation_env"]
-    assert (roots[0] / "__pycache__" / cache_guard.STAMP).read_text() == cache_guard.fingerprint(
-        roots
-    )
+    stamp = cache_guard.stamp_folder(roots[0]) / cache_guard.STAMP
+    assert stamp.read_text() == cache_guard.fingerprint(roots)
 
 
 def test_is_warm_says_whether_anything_compiled_is_cached(tmp_path, monkeypatch):
     from formation_env import parallel_env
 
+    _installed_cache_dir(monkeypatch)
     parallel_env("paper_b_mu07").reset(seed=0)  # compiles (or loads) and caches the kernels
     assert cache_guard.is_warm()
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)  # the package below: cached in-tree
     root = _package(tmp_path)
     monkeypatch.setattr(cache_guard, "packages", lambda: [root])
     assert not cache_guard.is_warm()

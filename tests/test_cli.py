@@ -128,6 +128,7 @@ def test_the_console_script_ends_evaluate_at_once_with_its_output_complete(tmp_p
     """`formation evaluate` skips the interpreter's teardown (train.command.entry): its
     piped stdout still arrives whole, its files are written, its exit code is main's; another
     command ends the normal way (its atexit handlers run)."""
+    import os
     import subprocess
     import sys
 
@@ -135,19 +136,30 @@ def test_the_console_script_ends_evaluate_at_once_with_its_output_complete(tmp_p
               "atexit.register(lambda: print('teardown', file=sys.stderr))\n"
               "sys.argv = ['formation', *sys.argv[1:]]\nentry()\n")  # fmt: skip
     out = tmp_path / "eval"
+    # buffered stdout (PYTHONUNBUFFERED would hide a missing flush); two baselines in two
+    # worker processes, joined before the exit
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
     run = subprocess.run(
-        [sys.executable, "-c", script, "evaluate", "--policies", "lpsi_kinematic", "--episodes",
-         "2", "--scenarios", "held_out", "--out", str(out)],
-        capture_output=True, text=True, cwd=tmp_path,
+        [sys.executable, "-c", script, "evaluate", "--policies", "lpsi_kinematic,smc",
+         "--episodes", "2", "--scenarios", "held_out", "--jobs", "2", "--out", str(out)],
+        capture_output=True, text=True, cwd=tmp_path, env=env,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
     assert run.stdout.rstrip().endswith("distortion_vs_time.png, metric_vs_mu.png")
     assert json.loads((out / "results.json").read_text())["episodes"] == 2
     assert "teardown" not in run.stderr
     failed = subprocess.run([sys.executable, "-c", script, "evaluate", "--episodes", "0"],
-                            capture_output=True, text=True, cwd=tmp_path)  # fmt: skip
+                            capture_output=True, text=True, cwd=tmp_path, env=env)  # fmt: skip
     assert failed.returncode == 1 and "teardown" not in failed.stderr
     listed = subprocess.run([sys.executable, "-c", script, "scenarios"], capture_output=True,
-                            text=True, cwd=tmp_path)  # fmt: skip
+                            text=True, cwd=tmp_path, env=env)  # fmt: skip
+    no_stdout = script.replace("entry()", "sys.stdout = None\nentry()")  # as under `>&-`
+    closed = subprocess.run(
+        [sys.executable, "-c", no_stdout, "evaluate", "--policies", "lpsi_kinematic",
+         "--episodes", "2", "--scenarios", "held_out", "--out", str(tmp_path / "closed")],
+        capture_output=True, text=True, cwd=tmp_path, env=env,
+    )  # fmt: skip
+    assert closed.returncode == 0, closed.stderr  # the normal exit instead of a failed flush
+    assert (tmp_path / "closed" / "results.json").exists() and "teardown" in closed.stderr
     assert listed.returncode == 0 and "held_out" in listed.stdout
     assert "teardown" in listed.stderr

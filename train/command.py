@@ -158,6 +158,10 @@ def _user_error(error: BaseException) -> bool:
     return type(error) is ValueError or isinstance(error, ours) or isinstance(error, OSError)
 
 
+_command_run: str | None = None
+"""The command :func:`main` ran last (for :func:`entry`)."""
+
+
 def main(argv: list[str] | None = None) -> int:
     parser, commands = _build()
     later = _required_later(commands)
@@ -168,6 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     missing = [a.option_strings[0] for a in later[args.command] if getattr(args, a.dest) is None]
     if missing:
         command.error(f"the following arguments are required: {', '.join(missing)}")
+    global _command_run
+    _command_run = args.command
     try:
         return args.func(args)
     except (ValueError, OSError) as error:  # the user's input: one line, no traceback
@@ -193,13 +199,15 @@ def entry() -> None:
     closed by then and its worker processes joined; an exception still ends the normal way
     (its traceback, atexit handlers)."""
     code = main()
-    command = next((a for a in sys.argv[1:] if not a.startswith("-")), None)
-    if command in FAST_EXIT:
-        sys.stdout.flush()
-        sys.stderr.flush()
+    if _command_run in FAST_EXIT:
+        try:
+            for stream in (sys.stdout, sys.stderr):
+                stream.flush()
+        except (AttributeError, ValueError, OSError):  # no, closed or broken stream
+            sys.exit(code)  # the normal exit, as without the fast one
         os._exit(code)
     sys.exit(code)
 
 
-if __name__ == "__main__":
-    entry()
+if __name__ == "__main__":  # python -m train.command: the normal exit (profilers, coverage)
+    sys.exit(main())
