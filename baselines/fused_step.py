@@ -7,9 +7,9 @@ docs/environment.md, "One control step, and what it costs"). The kernel is calle
 (not linked into these functions): linking its machine code into another compiled function
 re-optimises all of it, ~35 s more of first compile.
 
-Laws that can run here (``Policy.fused_law``): the leaders ``leader_io`` and ``leader_slip``
-on a path with a compiled frame (``paths/frame.py``) and ``kanayama`` on sinusoids (its time
-reference compiled, ``paths/sinusoid.py``), the teammates ``lpsi_io``, ``lpsi_slip``,
+Laws that can run here (``Policy.fused_law``): the leaders ``leader_io``, ``leader_slip`` and
+``kanayama`` on every family of built-in paths (their compiled frame, ``paths/frame.py``, and
+reference, ``paths/reference_compiled.py``), the teammates ``lpsi_io``, ``lpsi_slip``,
 ``lpsi_kinematic``, ``smc`` and ``itvsmc`` (whose default tightens its design in Python on
 the leader's first broadcast after a reset: the compiled call leaves those formations to the
 env, which tightens them and calls :func:`teammates_only`). Each law's bundle holds its
@@ -17,7 +17,8 @@ constants and its state (the leader's active segment; the slip-sensitive law's p
 broadcast and sliding state; the sliding-mode laws' parameters and integral) as the policy's own
 arrays, so the policy stays what its ``act`` would have left; formations outside ``rows`` keep
 their state. The same compiled functions as the policies' ``act`` (path frame,
-``_io_torques``, ``leader_compiled.slip_torques``, ``kanayama._tracking_commands``,
+``_io_torques``, ``leader_compiled.slip_torques``, the path reference and
+``kanayama._tracking_commands``,
 ``lpsi_compiled.io_torques``, ``slip_torques`` and ``kinematic_commands``,
 ``sliding_mode_compiled.sliding_mode_step``) compute the commands: the fused and the plain
 steps agree bitwise (tests/test_fused_step.py).
@@ -25,7 +26,6 @@ steps agree bitwise (tests/test_fused_step.py).
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -41,7 +41,7 @@ from baselines.sliding_mode_compiled import sliding_mode_step
 from formation_env.measure import LOOK_AHEAD
 from formation_env.outcome import observe_and_score
 from formation_env.paths.frame import _frame
-from formation_env.paths.sinusoid import sinusoid_references
+from formation_env.paths.reference_compiled import references
 
 LEADER_IO, LEADER_SLIP, KANAYAMA = 0, 1, 2
 NO_TEAMMATES, LPSI_IO, LPSI_SLIP, LPSI_KINEMATIC, SLIDING_MODE = 0, 1, 2, 3, 4
@@ -52,7 +52,7 @@ class LeaderLaw(NamedTuple):
     .fused_law``)."""
 
     kind: int  # LEADER_IO, LEADER_SLIP or KANAYAMA
-    frame: tuple  # the CompiledFrame's arrays, in the order of paths.frame._frame
+    frame: tuple  # the family's paths.frame.FrameArrays
     segment: np.ndarray  # (B,) int64, the policy's active segments (advanced in place)
     path_index: np.ndarray  # (B,) the simulator's path_index (replaced at reset: rebuild)
     desired_speed: np.ndarray  # (B,) the simulator's leader_speed (replaced at reset)
@@ -61,9 +61,7 @@ class LeaderLaw(NamedTuple):
     gains: np.ndarray  # leader_io (k_p, k_v, k_s, min_alignment); leader_slip (k_p, k_v,
     # k_i, k_0, k_1, traction_damping, min_alignment); kanayama (k_x, k_y, k_θ, v_min, v_max,
     # ω_max, offset, control_dt)
-    # kanayama only (empty otherwise): the sinusoids' reference rows (P, 6) and the policy's
-    # last_error (B, 3) and last_command (B, 2)
-    references: np.ndarray = np.zeros((0, 6))
+    # kanayama only (empty otherwise): the policy's last_error (B, 3) and last_command (B, 2)
     error: np.ndarray = np.zeros((0, 3))
     unclipped: np.ndarray = np.zeros((0, 2))
 
@@ -94,15 +92,6 @@ class TeammateLaw(NamedTuple):
     integral: np.ndarray = np.zeros((0, 0, 2))
     start: np.ndarray = np.zeros(0)
     pending: np.ndarray = np.zeros(0, dtype=np.bool_)
-
-
-@functools.lru_cache(maxsize=1)
-def no_frame() -> tuple:
-    """A path frame's arrays for the laws that read none (``kanayama``): a straight line's,
-    so that every LeaderLaw has the same compiled type."""
-    from formation_env.paths import PathPool
-
-    return PathPool(["straight"]).compiled_frame().arrays
 
 
 NO_TEAMMATE_LAW = TeammateLaw(NO_TEAMMATES, np.zeros(0, np.int64), np.zeros(8), np.zeros(3))
@@ -160,9 +149,7 @@ def _follow_path(leader, motion, rows, commands):
         points[b, 0], points[b, 1] = motion[b, 0, LOOK_AHEAD], motion[b, 0, LOOK_AHEAD + 1]
     segment = leader.segment.copy()
     lateral, heading, curvature = np.empty(batch), np.empty(batch), np.empty(batch)
-    f = leader.frame
-    _frame(points, leader.path_index, segment, lateral, heading, curvature, f[0], f[1], f[2],
-           f[3], f[4], f[5], f[6], f[7], f[8], f[9], f[10])  # fmt: skip
+    _frame(points, leader.path_index, segment, lateral, heading, curvature, leader.frame)
     g = leader.gains
     if leader.kind == LEADER_IO:
         torque = _io_torques(motion, lateral, heading, curvature, leader.desired_speed,
@@ -179,7 +166,7 @@ def _follow_path(leader, motion, rows, commands):
 
 @njit(cache=True)
 def _track(leader, motion, steps, rows, commands):
-    """``kanayama``'s (v, ω) on the sinusoids' time reference at each formation's time
+    """``kanayama``'s (v, ω) on its paths' time reference at each formation's time
     (steps × control_dt, as the simulator counts it); its last_error and last_command
     written for ``rows``."""
     batch = motion.shape[0]
@@ -188,7 +175,7 @@ def _track(leader, motion, steps, rows, commands):
     for b in range(batch):
         times[b] = steps[b] * g[7]
     reference = np.empty((batch, 5))
-    sinusoid_references(times, leader.path_index, leader.references, reference)
+    references(times, leader.path_index, leader.frame, reference)
     error, unclipped, command = np.empty((batch, 3)), np.empty((batch, 2)), np.empty((batch, 1, 2))
     _tracking_commands(motion, reference, (g[0], g[1], g[2]), g[6], (g[3], g[4], g[5]), error,
                        unclipped, command)  # fmt: skip

@@ -119,7 +119,7 @@ class Kanayama(Policy):
 
     def fused_law(self, view: FormationView) -> Any:
         """This law for the env's fused step (``baselines.fused_step.LeaderLaw``), or None when
-        a path of the family is not a sinusoid (its reference has no compiled form) or a
+        a path of the family has no compiled reference (a user's own ``Path`` class) or a
         subclass replaced ``act``. On that route ``last_error`` and ``last_command`` are
         filled in place at every step."""
         from baselines import fused_step
@@ -130,8 +130,8 @@ class Kanayama(Policy):
             self.reset(view)  # says what is missing
         if not isinstance(self.path, PathPool):
             self.path = PathPool([self.path])
-        references = self.path.sinusoid_rows
-        if references is None:
+        frame = self.path.compiled_frame()
+        if frame is None:
             return None
         batch = view.batch_size
         if self.last_error is None or self.last_error.shape != (batch, 3):
@@ -140,9 +140,9 @@ class Kanayama(Policy):
         gains = np.array([*self.gains, self.min_speed, self.max_speed, self.max_turn_rate,
                           offset, view.control_dt])  # fmt: skip
         return fused_step.LeaderLaw(
-            fused_step.KANAYAMA, fused_step.no_frame(), np.zeros(batch, np.int64),
-            view.path_index, view.leader_speed, np.zeros(8), np.zeros(4), gains, references,
-            self.last_error, self.last_command,
+            fused_step.KANAYAMA, frame.arrays, np.zeros(batch, np.int64), view.path_index,
+            view.leader_speed, np.zeros(8), np.zeros(4), gains, self.last_error,
+            self.last_command,
         )  # fmt: skip
 
     def act(self, view: FormationView) -> np.ndarray:

@@ -235,11 +235,13 @@ class LPsiSlip(_LPsiDynamic):
 
     def fused_law(self, view: FormationView, slots: np.ndarray) -> Any:
         """This law for the env's fused step, driving the followers ``slots`` (0-based), with
-        this policy's own state arrays: ``baselines.fused_step.TeammateLaw``; None for the
-        variants (estimated μ, the robust loop) and subclasses, which run their own ``act``."""
+        this policy's own state arrays (the robust outer loop's switching gains and sliding
+        state too): ``baselines.fused_step.TeammateLaw``; None for the variants fed by the
+        estimator (``lpsi_slip_estimated``, ``lpsi_slip_robust(estimated=True)``: its noise is
+        drawn in numpy) and subclasses, which run their own ``act``."""
         from baselines import fused_step
 
-        if type(self) is not LPsiSlip:
+        if type(self) not in (LPsiSlip, LPsiSlipRobust) or getattr(self, "estimated", False):
             return None
         if self._previous is None or self._previous[0].shape != view.look_ahead.shape:
             self.reset(view)

@@ -55,6 +55,13 @@ CASES = [
     ("paper_b_mu03", 3, [0], {"leader_policy": "leader_slip"}, {}),
     ("paper_b_mu07", 2, None, {"episode_length": 0.1}, {"observation_noise": 0.1}),
     ("random", 40, None, {}, {}),  # spline paths, the threaded kernel, partial resets
+    # every path kind: figure eights, sinusoids, sharper splines and L corners
+    ("out_of_family", 24, [0], {"leader_policy": "leader_slip"}, {}),
+    ("paper_b_mu07", 2, None, {"path": {"name": "circle", "radius": 6.0}}, {}),
+    # kanayama on the compiled reference of other paths than its sinusoid
+    ("paper_a_case1", 2, None, {"path": {"name": "figure_eight", "size": 6.0}}, {}),
+    ("paper_a_case2", 1, None, {"path": {"name": "circle", "radius": 6.0}}, {}),
+    ("out_of_family", 16, None, {"plant": "kinematic", "leader_policy": "kanayama"}, {}),
 ]
 
 
@@ -191,9 +198,33 @@ def test_kanayama_on_the_fused_route_keeps_its_last_error_and_command():
     np.testing.assert_array_equal(command, plain.last_command)
 
 
-@pytest.mark.parametrize("teammates", ["lpsi_slip_robust", "lpsi_slip_estimated"])
-def test_the_slip_law_variants_run_their_own_act(teammates):
-    episodes = _episodes(True, "paper_b_mu07", 1, [0], {}, {}, teammates)
+@pytest.mark.parametrize("name, batch, learners", [("paper_b_mu03", 3, [0]), ("random", 40, [0])])
+def test_the_robust_slip_law_fused_equals_its_plain_act(name, batch, learners):
+    import baselines
+
+    runs = []
+    for fused in (True, False):
+        policy = baselines.make("lpsi_slip_robust", switching_gain=(5.0, 3.0))
+        runs.append(_run(fused, name, batch, learners, {"leader_policy": "leader_slip"},
+                         teammates="lpsi_slip", policy=policy))  # fmt: skip
+    for step, (a, b) in enumerate(zip(*runs, strict=True)):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=f"step {step}")
+    # the outer loop acted: the robots went elsewhere than under lpsi_slip alone
+    plain_law = _run(True, name, batch, learners, {"leader_policy": "leader_slip"},
+                     teammates="lpsi_slip")  # fmt: skip
+    assert not np.array_equal(plain_law[-1][9], runs[0][-1][9])
+
+
+@pytest.mark.parametrize(
+    "teammates, options",
+    [("lpsi_slip_estimated", {}), ("lpsi_slip_robust", {"estimated": True})],
+)
+def test_the_estimated_slip_laws_run_their_own_act(teammates, options):
+    import baselines
+
+    episodes = _episodes(True, "paper_b_mu07", 1, [0], {}, {}, "lpsi_slip")
+    object.__setattr__(episodes, "teammates", baselines.make(teammates, **options))
     episodes.reset(seed=0)
     assert episodes._laws is None
     assert np.isfinite(episodes.step(np.zeros((1, 1, 2))).rewards).all()
@@ -217,13 +248,29 @@ def test_the_fused_step_names_a_non_finite_action_and_changes_nothing():
 @pytest.mark.parametrize(
     "name, changes, config",
     [
-        ("paper_a_case1", {"path": "circle"}, {}),  # kanayama: no compiled circle reference
         ("paper_b_mu07", {}, {"action_delay": 2}),
         ("paper_b_mu07", {}, {"residual": "lpsi_io"}),
     ],
 )
 def test_other_set_ups_take_the_plain_route(name, changes, config):
     episodes = _episodes(True, name, 2, None, changes, config)
+    episodes.reset(seed=0)
+    assert episodes._laws is None
+    result = episodes.step(np.zeros((2, episodes.num_followers, 2)))
+    assert np.isfinite(result.observations).all()
+
+
+@pytest.mark.parametrize("name", ["paper_a_case1", "paper_b_mu07"])
+def test_a_path_class_of_ones_own_takes_the_plain_route(name):
+    from formation_env import paths
+
+    class Wider(paths.CirclePath):  # a user's Path class: no compiled frame or reference
+        pass
+
+    episodes = _episodes(True, name, 2, None, {}, {})
+    episodes.leader.path = paths.PathPool([Wider(radius=7.0)])
+    if hasattr(episodes.leader, "segment"):
+        episodes.leader.segment = None
     episodes.reset(seed=0)
     assert episodes._laws is None
     result = episodes.step(np.zeros((2, episodes.num_followers, 2)))

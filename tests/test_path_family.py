@@ -67,29 +67,94 @@ def test_each_leader_follows_its_own_drawn_path():
     assert first.max() > 2.0  # ... which is not the first path of the family for all
 
 
-def test_compiled_frame_equals_the_numpy_queries():
+EVERY_KIND = (
+    {"name": "circle", "radius": 4.0},
+    {"name": "circle", "radius": 6.0, "center_x": 2.0, "counterclockwise": False},
+    {"name": "straight", "heading": 0.3, "x0": -1.0},
+    {"name": "sinusoid"},  # paper A's
+    {"name": "figure_eight", "size": 3.0},  # tight: curvature up to 1.6 /m
+)
+FAMILIES = {
+    "training and held out": presets.TRAINING_PATHS + presets.HELD_OUT_PATHS[:3],
+    "out of family": presets.OUT_OF_FAMILY_PATHS,
+    "every kind": EVERY_KIND + presets.HELD_OUT_PATHS[14:18],
+}
+
+
+def _points_near(pool, index, rng, spread):
+    """A sampled point of each formation's path (beyond an open path's ends too) plus up to
+    ``spread`` m off in x and y."""
+    points = np.empty((index.size, 2))
+    samples = [path.sample(80, length=80.0) for path in pool.paths]
+    for b, k in enumerate(index):
+        points[b] = samples[k][rng.integers(0, 80)] + rng.uniform(-spread, spread, 2)
+    return points
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_compiled_frame_equals_the_numpy_queries(family):
     from formation_env.paths.frame import CompiledFrame
 
-    specs = presets.TRAINING_PATHS + presets.HELD_OUT_PATHS[:3]
+    specs = FAMILIES[family]
     pool = paths.PathPool(specs)
     frame = CompiledFrame(pool.paths)
     rng = np.random.default_rng(1)
-    n = 4000
+    n = 3000
     index = rng.integers(0, len(specs), n)
-    # points near each path: a sampled path point (or beyond its ends) plus up to 2 m off
-    points = np.empty((n, 2))
-    for b in range(n):
-        sample = pool.paths[index[b]].sample(60, length=60.0)
-        points[b] = sample[rng.integers(0, 60)] + rng.uniform(-2.0, 2.0, 2)
-    segment = pool.query(points, index=index).segment
+    points = _points_near(pool, index, rng, 2.0)
+    points[: n // 10] = _points_near(pool, index[: n // 10], rng, 12.0)  # far off, far inside
+    crossing = [k for k, p in enumerate(pool.paths) if p.name == "figure_eight"]
+    if crossing:  # the eight's crossing: two stretches of the curve almost equally near
+        index[-50:] = crossing[0]
+        points[-50:] = rng.uniform(-0.05, 0.05, (50, 2))
+    points[0] = np.nan  # a non-finite point: NaN results, as the numpy query's
+    segment = pool.query(np.nan_to_num(points), index=index).segment
     segment = np.maximum(segment - rng.integers(0, 2, n), 0)  # some must switch
     got = frame.frame(points, segment, index)
     moved = pool.advance(points, segment, index)
     q = pool.query(points, moved, index)
     np.testing.assert_array_equal(got[0], moved)
-    np.testing.assert_allclose(got[1], q.lateral, atol=1e-9)
-    np.testing.assert_allclose(np.angle(np.exp(1j * (got[2] - q.heading))), 0.0, atol=1e-9)
-    np.testing.assert_allclose(got[3], q.curvature, atol=1e-7)
+    np.testing.assert_allclose(got[1], q.lateral, rtol=0, atol=1e-12)
+    turn = np.angle(np.exp(1j * (got[2][1:] - q.heading[1:])))
+    np.testing.assert_allclose(turn, 0.0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got[3], q.curvature, rtol=1e-12, atol=1e-12)
+    assert np.isnan(got[1][0]) and np.isnan(q.lateral[0])
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_compiled_reference_equals_each_paths_reference(family):
+    specs = FAMILIES[family]
+    pool = paths.PathPool(specs)
+    rng = np.random.default_rng(2)
+    n = 3000
+    index = rng.integers(0, len(specs), n)
+    # before the start (open curves' start rays), along, beyond the ends and round the loops
+    times = rng.uniform(-20.0, 200.0, n)
+    times[:10] = 0.0
+    got = pool.reference_array(times, index)
+    expected = pool.reference(times, index)
+    for column, name in enumerate(("x", "y", "heading", "speed", "turn_rate")):
+        want = getattr(expected, name)
+        if name == "heading":
+            difference = np.angle(np.exp(1j * (got[:, column] - want)))
+            np.testing.assert_allclose(difference, 0.0, rtol=0, atol=1e-12)
+        else:
+            np.testing.assert_allclose(got[:, column], want, rtol=1e-12, atol=1e-12)
+
+
+def test_a_path_class_of_ones_own_takes_the_numpy_queries():
+    class Drifting(paths.CirclePath):  # a user's subclass: its queries may differ
+        pass
+
+    pool = paths.PathPool([Drifting(radius=3.0)])
+    assert pool.compiled_frame() is None
+    points = np.array([[4.0, 0.5], [0.0, -2.0]])
+    segment, lateral, heading, curvature = pool.frame(points, np.zeros(2, dtype=np.int64))
+    q = paths.CirclePath(radius=3.0).query(points)
+    np.testing.assert_array_equal(lateral, q.lateral)
+    reference = pool.reference_array(np.array([0.5, 7.0]))
+    expected = paths.CirclePath(radius=3.0).reference([0.5, 7.0])
+    np.testing.assert_allclose(reference[:, 0], expected.x)
 
 
 def test_equal_specs_share_one_built_path_and_its_search_index(monkeypatch):

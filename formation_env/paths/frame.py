@@ -3,40 +3,67 @@
 With a family of paths (``Randomization.paths``), :meth:`PathPool.query` runs one numpy query
 per path in use, and at a few formations per path its fixed cost (a spline query is ~100 small
 numpy calls) dominated the whole training loop. :class:`CompiledFrame` stacks the family's
-polylines (``l_shape``, ``straight``) and cubic splines (``random_spline``) into padded arrays and
-answers, for every formation on its own path, the segment-switching rule and (lateral, heading,
-curvature) at the closest point — what the path-following leader reads — in one compiled loop.
+paths, every built-in kind (``l_shape``, ``straight``, ``circle``, ``figure_eight``,
+``sinusoid``, ``random_spline``), into padded arrays (:class:`FrameArrays`) and answers, for
+every formation on its own path, the segment-switching rule and (lateral, heading, curvature) at
+the closest point — what the path-following leader reads — in one compiled loop; and the
+time-parametrised reference a tracking leader reads (``reference_compiled.py``).
 
-Same definitions as the numpy queries (docs/paths.md): polylines answer on the given segment's
-line after the switch rule; splines take the nearest of the path's own search samples, polish it
-by bracketed Newton on d/du |r(u) − p|² = 0 and let the end rays win where nearer. The numpy
-query also polishes "rival" samples on far stretches of the curve whose sampled distance is
-within the sampling error; this kernel does not, so the two can differ only for points almost
-equidistant from two stretches of the same spline (tested to agree to 1e-9 near the paths).
-:meth:`PathPool.frame` uses this kernel for every polyline/spline pool, a single path too
+Same definitions and the same steps as the numpy queries (docs/paths.md): polylines answer on
+the given segment's line after the switch rule, the circle in closed form, the curves as
+``curves_compiled.py`` says; the two agree to rounding (tests/test_path_family.py).
+:meth:`PathPool.frame` uses this kernel for every family of built-in paths, a single path too
 (first for families; since the compiled control step also for one path, where the numpy query
-alone cost ~5x the physics of a batch-1 step).
+alone cost ~5x the physics of a batch-1 step). A path of another class (a user's own ``Path``
+subclass) has no compiled form: its family takes the numpy queries.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
+from . import curves_compiled as curves
 from .base import Path
-from .lines import PolylinePath
+from .circle import CirclePath
+from .curves_compiled import CIRCLE, FIGURE_EIGHT, POLYLINE, SINUSOID, SPLINE
+from .figure_eight import FigureEightPath
+from .lines import LShapePath, StraightPath
+from .sinusoid import SinusoidPath
 from .spline import RandomSplinePath
 
-POLYLINE, SPLINE = 0, 1
-NEWTON_STEPS = 30
+KINDS = {LShapePath: POLYLINE, StraightPath: POLYLINE, RandomSplinePath: SPLINE,
+         CirclePath: CIRCLE, FigureEightPath: FIGURE_EIGHT, SinusoidPath: SINUSOID}  # fmt: skip
+"""The path classes with a compiled form, and their kinds (exact classes: a subclass may
+redefine the queries)."""
 
 
 def supports(paths: Sequence[Path]) -> bool:
-    """True when every path of the family has a compiled frame."""
-    return all(isinstance(p, PolylinePath | RandomSplinePath) for p in paths)
+    """True when every path of the family has a compiled frame and reference."""
+    return all(type(p) in KINDS for p in paths)
+
+
+class FrameArrays(NamedTuple):
+    """A family's paths stacked (P paths, padded), as the compiled queries read them."""
+
+    kinds: np.ndarray  # (P,) int64 POLYLINE, SPLINE, CIRCLE, FIGURE_EIGHT or SINUSOID
+    num: np.ndarray  # (P, 3) int64: a polyline's segments; a curve's (knots, samples, table)
+    scalars: np.ndarray  # (P, SCALARS) per kind (curves_compiled's column names)
+    starts: np.ndarray  # (P, S, 2) a polyline's segment starts
+    directions: np.ndarray  # (P, S, 2) ... unit directions
+    lengths: np.ndarray  # (P, S) ... lengths (the last only fixes the direction)
+    headings: np.ndarray  # (P, S) ... headings
+    offsets: np.ndarray  # (P, S) ... arc lengths at their starts
+    knots: np.ndarray  # (P, K) a spline's knots
+    coefficients: np.ndarray  # (P, K - 1, 2, 4) its pieces' c0..c3 per axis
+    sample_u: np.ndarray  # (P, N) a curve's search samples: parameters
+    sample_xy: np.ndarray  # (P, N, 2) ... and points
+    ends: np.ndarray  # (P, 2, 2, 2) an open curve's end rays: (end, anchor | direction, xy)
+    table: np.ndarray  # (P, 4, M) a curve's arc-length table: nodes, s, s', s''
 
 
 class CompiledFrame:
@@ -44,56 +71,31 @@ class CompiledFrame:
 
     def __init__(self, paths: Sequence[Path]) -> None:
         if not supports(paths):
-            names = sorted({p.name for p in paths})
-            raise ValueError(f"CompiledFrame supports polylines and random_spline, got {names}")
+            names = sorted({type(p).__name__ for p in paths if type(p) not in KINDS})
+            raise ValueError(f"CompiledFrame supports the built-in path classes, got {names}")
         count = len(paths)
-        self.kinds = np.array(
-            [POLYLINE if isinstance(p, PolylinePath) else SPLINE for p in paths], dtype=np.int64
-        )
-        lines = [p for p in paths if isinstance(p, PolylinePath)]
-        splines = [p for p in paths if isinstance(p, RandomSplinePath)]
+        lines = [p for p in paths if KINDS[type(p)] == POLYLINE]
+        curves_ = [p for p in paths if KINDS[type(p)] in (SPLINE, FIGURE_EIGHT)]
+        splines = [p for p in curves_ if isinstance(p, RandomSplinePath)]
         segments = max([p.num_segments for p in lines], default=1)
         knots = max([p.knots.size for p in splines], default=2)
-        samples = max([p._sample_u.size for p in splines], default=1)
-        self.num = np.zeros((count, 2), dtype=np.int64)  # segments or (knots, samples)
-        self.starts = np.zeros((count, segments, 2))
-        self.directions = np.zeros((count, segments, 2))
-        self.lengths = np.zeros((count, segments))
-        self.headings = np.zeros((count, segments))
-        self.knots = np.full((count, knots), np.inf)
-        self.coefficients = np.zeros((count, max(knots - 1, 1), 2, 4))
-        self.sample_u = np.zeros((count, samples))
-        self.sample_xy = np.zeros((count, samples, 2))
-        self.ends = np.zeros((count, 2, 2, 2))  # (path, end, anchor|direction, xy)
+        samples = max([p._sample_u.size for p in curves_], default=1)
+        nodes = max([p._nodes.size for p in curves_], default=1)
+        kinds = np.array([KINDS[type(p)] for p in paths], dtype=np.int64)
+        a = FrameArrays(
+            kinds, np.zeros((count, 3), np.int64), np.zeros((count, curves.SCALARS)),
+            np.zeros((count, segments, 2)), np.zeros((count, segments, 2)),
+            np.zeros((count, segments)), np.zeros((count, segments)),
+            np.zeros((count, segments)), np.full((count, knots), np.inf),
+            np.zeros((count, max(knots - 1, 1), 2, 4)), np.zeros((count, samples)),
+            np.zeros((count, samples, 2)), np.zeros((count, 2, 2, 2)),
+            np.zeros((count, 4, nodes)),
+        )  # fmt: skip
         for k, path in enumerate(paths):
-            if isinstance(path, PolylinePath):
-                n = path.num_segments
-                self.num[k, 0] = n
-                self.starts[k, :n] = path._starts
-                self.directions[k, :n] = path._directions
-                self.lengths[k, :n] = path._segment_lengths
-                self.headings[k, :n] = path._headings
-            else:
-                n, s = path.knots.size, path._sample_u.size
-                self.num[k] = n, s
-                self.knots[k, :n] = path.knots
-                for axis in range(2):
-                    for power in range(4):
-                        self.coefficients[k, : n - 1, axis, power] = path._axis_coefficients[axis][
-                            power
-                        ]
-                self.sample_u[k, :s] = path._sample_u
-                self.sample_xy[k, :s] = path._sample_points
-                for end, (anchor, direction) in enumerate(path._ends):
-                    self.ends[k, end, 0], self.ends[k, end, 1] = anchor, direction
-
-    @property
-    def arrays(self) -> tuple[np.ndarray, ...]:
-        """The stacked arrays in the order :func:`_frame` takes them after the outputs (for
-        compiled callers of ``_frame``: baselines/fused_step.py)."""
-        return (self.kinds, self.num, self.starts, self.directions, self.lengths,
-                self.headings, self.knots, self.coefficients, self.sample_u, self.sample_xy,
-                self.ends)  # fmt: skip
+            _stack(path, k, a)
+        self.arrays = a
+        """The stacked arrays (:class:`FrameArrays`) for compiled callers of :func:`_frame`
+        and ``reference_compiled.references`` (baselines/fused_step.py)."""
 
     def frame(
         self, points: np.ndarray, segment: np.ndarray, index: np.ndarray
@@ -104,98 +106,118 @@ class CompiledFrame:
         out_segment = np.asarray(segment, dtype=np.int64).copy()
         lateral, heading, curvature = (np.empty(points.shape[0]) for _ in range(3))
         index = np.asarray(index, dtype=np.int64)
-        _frame(points, index, out_segment, lateral, heading, curvature, *self.arrays)
+        _frame(points, index, out_segment, lateral, heading, curvature, self.arrays)
         return out_segment, lateral, heading, curvature
 
 
-@numba.njit(cache=True)
-def _spline_at(knots, coefficients, n, u):
-    """(x, y, dx, dy, ddx, ddy) of the cubic spline at parameter u (pieces clamped)."""
-    low, high = 0, n - 2
-    while low < high:  # last piece whose knot is <= u
-        middle = (low + high + 1) // 2
-        if knots[middle] <= u:
-            low = middle
-        else:
-            high = middle - 1
-    t = u - knots[low]
-    out = np.empty(6)
+def _stack(path: Path, k: int, a: FrameArrays) -> None:
+    """Path ``k``'s constants into the family's arrays."""
+    kind = a.kinds[k]
+    row = a.scalars[k]
+    if kind == SINUSOID:
+        kw = path._kwargs
+        row[curves.SPEED] = kw["speed_x"]
+        row[curves.AMPLITUDE], row[curves.WAVENUMBER] = kw["amplitude"], kw["wavenumber"]
+        row[curves.SLOPE], row[curves.OFFSET], row[curves.X0] = kw["slope"], kw["offset"], kw["x0"]
+        row[curves.SEARCH_SPACING] = path._search_spacing
+        row[curves.MAX_SLOPE], row[curves.MAX_SECOND] = path._max_slope, path._max_second
+        return
+    row[curves.SPEED] = path._kwargs["reference_speed"]
+    if kind == POLYLINE:
+        n = path.num_segments
+        a.num[k, 0] = n
+        a.starts[k, :n], a.directions[k, :n] = path._starts, path._directions
+        a.lengths[k, :n], a.headings[k, :n] = path._segment_lengths, path._headings
+        a.offsets[k, :n] = path._offsets
+        return
+    if kind == CIRCLE:
+        row[curves.CENTER_X], row[curves.CENTER_Y] = path._center
+        row[curves.RADIUS], row[curves.SIGN] = path._radius, path._sign
+        return
+    s, m = path._sample_u.size, path._nodes.size
+    a.num[k, 1:] = s, m
+    row[curves.CLOSED] = float(path.closed)
+    row[curves.PERIOD], row[curves.LENGTH] = path._period, path.length
+    row[curves.MAX_CURVATURE] = path._max_curvature
+    row[curves.SAMPLE_SPACING] = path._sample_spacing
+    a.sample_u[k, :s], a.sample_xy[k, :s] = path._sample_u, path._sample_points
+    table = path._arc
+    a.table[k, :, :m] = table.nodes, table.values, table.first, table.second
+    for end, (anchor, direction) in enumerate(path._ends):
+        a.ends[k, end, 0], a.ends[k, end, 1] = anchor, direction
+    if kind == FIGURE_EIGHT:
+        row[curves.SIZE] = path._size
+        return
+    n = path.knots.size
+    a.num[k, 0] = n
+    a.knots[k, :n] = path.knots
     for axis in range(2):
-        a, b, c, d = coefficients[low, axis]
-        out[axis] = a + t * (b + t * (c + t * d))
-        out[2 + axis] = b + t * (2.0 * c + 3.0 * t * d)
-        out[4 + axis] = 2.0 * c + 6.0 * t * d
-    return out
+        for power in range(4):
+            a.coefficients[k, : n - 1, axis, power] = path._axis_coefficients[axis][power]
 
 
 @numba.njit(cache=True)
-def _frame(
-    points, index, segment, lateral, heading, curvature,
-    kinds, num, starts, directions, lengths, headings,
-    knots, coefficients, sample_u, sample_xy, ends,
-):  # fmt: skip
+def _frame(points, index, segment, lateral, heading, curvature, f):
+    squares = np.empty(f.sample_u.shape[1])  # the curves' scratch space
     for b in range(points.shape[0]):
         k = index[b]
         px, py = points[b, 0], points[b, 1]
         if not (math.isfinite(px) and math.isfinite(py)):
             lateral[b] = heading[b] = curvature[b] = np.nan
             continue
-        if kinds[k] == POLYLINE:
+        kind = f.kinds[k]
+        if kind == POLYLINE:
             s = segment[b]
-            along = (px - starts[k, s, 0]) * directions[k, s, 0]
-            along += (py - starts[k, s, 1]) * directions[k, s, 1]
-            if along > lengths[k, s] and s < num[k, 0] - 1:
+            along = (px - f.starts[k, s, 0]) * f.directions[k, s, 0]
+            along += (py - f.starts[k, s, 1]) * f.directions[k, s, 1]
+            if along > f.lengths[k, s] and s < f.num[k, 0] - 1:
                 s += 1
             segment[b] = s
-            rx, ry = px - starts[k, s, 0], py - starts[k, s, 1]
-            lateral[b] = directions[k, s, 0] * ry - directions[k, s, 1] * rx
-            heading[b] = headings[k, s]
+            rx, ry = px - f.starts[k, s, 0], py - f.starts[k, s, 1]
+            lateral[b] = f.directions[k, s, 0] * ry - f.directions[k, s, 1] * rx
+            heading[b] = f.headings[k, s]
             curvature[b] = 0.0
             continue
-        n, count = num[k, 0], num[k, 1]
-        best, best_squared = 0, np.inf
-        for s in range(count):
-            dx, dy = sample_xy[k, s, 0] - px, sample_xy[k, s, 1] - py
-            squared = dx * dx + dy * dy
-            if squared < best_squared:
-                best, best_squared = s, squared
-        low = sample_u[k, max(best - 1, 0)]
-        high = sample_u[k, min(best + 1, count - 1)]
-        u = sample_u[k, best]
-        for _ in range(NEWTON_STEPS):
-            c = _spline_at(knots[k], coefficients[k], n, u)
-            rx, ry = c[0] - px, c[1] - py
-            slope = c[2] * rx + c[3] * ry
-            bend = c[2] * c[2] + c[3] * c[3] + c[4] * rx + c[5] * ry
-            if slope > 0.0:
-                high = u
-            else:
-                low = u
-            step = u - slope / bend if bend > 0.0 else 0.5 * (low + high)
-            if not (low <= step <= high):
-                step = 0.5 * (low + high)
-            if abs(step - u) <= 1e-14 * max(1.0, abs(u)):
-                u = step
-                break
-            u = step
-        c = _spline_at(knots[k], coefficients[k], n, u)
-        speed = math.hypot(c[2], c[3])
-        tx, ty = c[2] / speed, c[3] / speed
-        lat = tx * (py - c[1]) - ty * (px - c[0])
-        squared = (px - c[0]) ** 2 + (py - c[1]) ** 2
-        head = math.atan2(ty, tx)
-        bend = (c[2] * c[5] - c[3] * c[4]) / speed**3
+        segment[b] = 0
+        if kind == CIRCLE:
+            row = f.scalars[k]
+            rx, ry = px - row[curves.CENTER_X], py - row[curves.CENTER_Y]
+            sign = row[curves.SIGN]
+            lateral[b] = sign * (row[curves.RADIUS] - math.hypot(rx, ry))
+            heading[b] = curves.wrap(math.atan2(ry, rx) + sign * 0.5 * np.pi)
+            curvature[b] = sign / row[curves.RADIUS]
+        elif kind == SINUSOID:
+            c = curves.curve(f, k)
+            x = curves.closest_x(c, px, py)
+            value, first, second = curves.sinusoid_at(c, x)
+            speed = math.hypot(1.0, first)
+            lateral[b] = ((py - value) - first * (px - x)) / speed
+            heading[b] = math.atan(first)
+            curvature[b] = second / speed**3
+        else:
+            c, found = curves.curve(f, k), curves.samples(f, k)
+            lateral[b], heading[b], curvature[b] = _curve_frame(c, found, px, py, squares)
+
+
+@numba.njit(cache=True)
+def _curve_frame(c, found, px, py, squares):
+    """(lateral, heading, curvature) of a parametric curve at its closest point to p, the end
+    rays of an open curve winning where nearer (``ParametricPath._query_flat``)."""
+    u = curves.closest_parameter(c, found, px, py, squares)
+    x, y, dx, dy, ddx, ddy = curves.components(c, u)
+    speed = math.hypot(dx, dy)
+    tx, ty = dx / speed, dy / speed
+    bend = (dx * ddy - dy * ddx) / speed**3
+    if c[1][curves.CLOSED] == 0.0:
+        squared = (px - x) ** 2 + (py - y) ** 2
+        ends = found[3]
         for end in range(2):
-            ax, ay = ends[k, end, 0, 0], ends[k, end, 0, 1]
-            dx, dy = ends[k, end, 1, 0], ends[k, end, 1, 1]
-            along = (px - ax) * dx + (py - ay) * dy
+            ax, ay = ends[end, 0, 0], ends[end, 0, 1]
+            ex, ey = ends[end, 1, 0], ends[end, 1, 1]
+            along = (px - ax) * ex + (py - ay) * ey
             if (along > 0.0) if end == 1 else (along < 0.0):
-                fx, fy = ax + along * dx, ay + along * dy
+                fx, fy = ax + along * ex, ay + along * ey
                 ray = (px - fx) ** 2 + (py - fy) ** 2
                 if ray < squared:
-                    squared = ray
-                    lat = dx * (py - fy) - dy * (px - fx)
-                    head = math.atan2(dy, dx)
-                    bend = 0.0
-        segment[b] = 0
-        lateral[b], heading[b], curvature[b] = lat, head, bend
+                    squared, x, y, tx, ty, bend = ray, fx, fy, ex, ey, 0.0
+    return tx * (py - y) - ty * (px - x), curves.wrap(math.atan2(ty, tx)), bend

@@ -14,8 +14,8 @@ import numpy as np
 
 from . import frame as compiled
 from .base import Path, PathQuery, Reference
+from .reference_compiled import references
 from .registry import make
-from .sinusoid import SinusoidPath, reference_row, sinusoid_references
 
 
 class PathPool:
@@ -26,9 +26,6 @@ class PathPool:
             raise ValueError("PathPool needs at least one path")
         self.paths = [make(p) for p in paths]
         self._compiled = None  # built on the first frame() (frame.py)
-        self._sinusoids: np.ndarray | None = None  # reference rows when every path is one
-        if all(isinstance(p, SinusoidPath) for p in self.paths):
-            self._sinusoids = np.stack([reference_row(p) for p in self.paths])
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -90,25 +87,21 @@ class PathPool:
 
     def reference_array(self, t: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
         """(B, 5) the reference (x_r, y_r, θ_r, v_r, ω_r) at per-formation times ``t`` (B,), as
-        :meth:`reference`'s fields stacked; one compiled call when every path is a sinusoid."""
+        :meth:`reference`'s fields stacked; one compiled call (``reference_compiled.py``) for a
+        family of built-in paths."""
         times = np.asarray(t, dtype=float)
-        if self._sinusoids is None or times.ndim != 1:
+        if self.compiled_frame() is None or times.ndim != 1:
             ref = self.reference(times, index)
             return np.stack((ref.x, ref.y, ref.heading, ref.speed, ref.turn_rate), axis=-1)
         if index is None:
             index = np.zeros(times.size, dtype=np.int64)
         out = np.empty((times.size, 5))
-        sinusoid_references(times, np.asarray(index, dtype=np.int64), self._sinusoids, out)
+        references(times, np.asarray(index, dtype=np.int64), self._compiled.arrays, out)
         return out
 
-    @property
-    def sinusoid_rows(self) -> np.ndarray | None:
-        """(P, 6) the rows :func:`~formation_env.paths.sinusoid.sinusoid_references` reads when
-        every path of the pool is a sinusoid (the compiled time reference), else None."""
-        return self._sinusoids
-
     def compiled_frame(self) -> compiled.CompiledFrame | None:
-        """The family's compiled frame (``frame.py``), or None when a path kind has none."""
+        """The family's compiled frame and reference (``frame.py``), or None when a path is of
+        a class without one (a user's own ``Path`` subclass)."""
         if self._compiled is None and compiled.supports(self.paths):
             self._compiled = compiled.CompiledFrame(self.paths)
         return self._compiled
@@ -118,8 +111,8 @@ class PathPool:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """What a path follower reads, (segment, lateral, heading, curvature) each (B,):
         the switch rule (:meth:`advance`), then the closest-point query on that segment.
-        Polylines and random splines run one compiled call for the whole batch (``frame.py``);
-        other path kinds run the numpy queries."""
+        A family of built-in paths runs one compiled call for the whole batch (``frame.py``);
+        one with a path of another class runs the numpy queries."""
         if self.compiled_frame() is not None:
             if index is None:
                 index = np.zeros(len(points), dtype=np.int64)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from .base import Path, PathQuery, Reference, check_real
@@ -221,30 +220,3 @@ class SinusoidPath(Path):
         grid = np.linspace(self._x0, self._x0 + length, 16 * num + 1)
         x = np.interp(np.linspace(0.0, length, num), self.arc_length_at(grid), grid)
         return np.stack([x, self._f(x)], axis=-1)
-
-
-def reference_row(path: SinusoidPath) -> np.ndarray:
-    """(A, k, m, c, x0, a) of a sinusoid: the row :func:`sinusoid_references` reads."""
-    kw = path._kwargs
-    return np.array([kw["amplitude"], kw["wavenumber"], kw["slope"], kw["offset"], kw["x0"],
-                     kw["speed_x"]])  # fmt: skip
-
-
-@numba.njit(cache=True)
-def sinusoid_references(times, index, rows, out):
-    """The reference of :meth:`SinusoidPath.reference` compiled: per formation b at time
-    ``times[b]`` on the sinusoid ``rows[index[b]]`` (:func:`reference_row`), (x_r, y_r, θ_r,
-    v_r, ω_r) into ``out[b]`` with x_r = x0 + a t, θ_r = atan f'(x_r), v_r = a √(1 + f'²),
-    ω_r = a f''/(1 + f'²) (docs/paths.md)."""
-    for b in range(times.size):
-        amplitude, wavenumber, slope, offset, x0, speed_x = rows[index[b]]
-        x = x0 + speed_x * times[b]
-        phase = wavenumber * x
-        sine, cosine = math.sin(phase), math.cos(phase)
-        first = amplitude * wavenumber * cosine + slope
-        second = -amplitude * wavenumber**2 * sine
-        out[b, 0] = x
-        out[b, 1] = amplitude * sine + slope * x + offset
-        out[b, 2] = math.atan(first)
-        out[b, 3] = speed_x * math.hypot(1.0, first)
-        out[b, 4] = speed_x * second / (1.0 + first**2)
