@@ -140,7 +140,8 @@ class Kanayama(Policy):
         gains = np.array([*self.gains, self.min_speed, self.max_speed, self.max_turn_rate,
                           offset, view.control_dt])  # fmt: skip
         return fused_step.LeaderLaw(
-            fused_step.KANAYAMA, frame.arrays, np.zeros(batch, np.int64), view.path_index,
+            fused_step.KANAYAMA, frame.arrays, np.zeros(batch, np.int64),
+            self.path.formation_index(view.path_index, batch),
             view.leader_speed, np.zeros(8), np.zeros(4), gains, self.last_error,
             self.last_command,
         )  # fmt: skip

@@ -88,7 +88,8 @@ class _PathFollower(Policy):
         self.segment = np.array(self.segment, dtype=np.int64)  # writable, C order: the step's
         rows = models.model_row(view.robot), models.traction_row(view.traction)
         return fused_step.LeaderLaw(
-            self.fused_kind, frame.arrays, self.segment, view.path_index, view.leader_speed,
+            self.fused_kind, frame.arrays, self.segment,
+            self.path.formation_index(view.path_index, view.batch_size), view.leader_speed,
             *rows, self._gain_row(),
         )  # fmt: skip
 

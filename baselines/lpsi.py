@@ -329,8 +329,14 @@ class LPsiSlipRobust(LPsiSlipEstimated):
         _check_positive(self.name, switching_gain_l=k_l, switching_gain_psi=k_b,
                         boundary_layer_l=phi_l, boundary_layer_psi=phi_b)  # fmt: skip
         self._switching = np.array([k_l, k_b, phi_l, phi_b], dtype=float)
-        self.estimated = bool(estimated)
+        self._estimated = bool(estimated)
         self.requires = {"model": "slip"} if estimated else {"model": "slip", "mu": True}
 
+    @property
+    def estimated(self) -> bool:
+        """Whether the law is fed by the estimator, fixed at construction (what it requires
+        and whether the env's fused step can run it follow from it)."""
+        return self._estimated
+
     def _motion(self, view: FormationView) -> np.ndarray:
-        return super()._motion(view) if self.estimated else told_motion(view)
+        return super()._motion(view) if self._estimated else told_motion(view)

@@ -277,6 +277,44 @@ def test_a_path_class_of_ones_own_takes_the_plain_route(name):
     assert np.isfinite(result.observations).all()
 
 
+@pytest.mark.parametrize("leader", ["leader_slip", "kanayama"])
+def test_a_leader_given_its_own_path_in_a_path_family_follows_it(leader):
+    import baselines
+
+    runs = []
+    for fused in (True, False):
+        changes = (
+            {"plant": "kinematic", "leader_policy": "kanayama"} if leader == "kanayama" else {}
+        )
+        episodes = _episodes(fused, "out_of_family", 6, None, changes, {})
+        object.__setattr__(episodes, "leader", baselines.make(leader, path="figure_eight"))
+        episodes.reset(seed=0)
+        assert (episodes._laws is not None) == fused
+        assert episodes.sim.path_index.max() > 0  # the family's draws, not the leader's path
+        for _ in range(20):
+            episodes.step(np.zeros((6, episodes.num_followers, 2)))
+        runs.append(episodes.sim.state.copy())
+    np.testing.assert_array_equal(*runs)
+    assert np.isfinite(runs[0]).all()
+    family = baselines.make(leader, path=None, scenario=get_scenario("held_out"))
+    episodes = _episodes(True, "out_of_family", 6, None, changes, {})
+    object.__setattr__(episodes, "leader", family)  # 22 paths against the scenario's 14: fine
+    episodes.reset(seed=0)
+    small = baselines.make(leader, path=None, scenario=get_scenario("paper_b_mu07"))
+    small.path = type(small.path)([{"name": "circle"}, {"name": "straight"}])
+    object.__setattr__(episodes, "leader", small)
+    with pytest.raises(ValueError, match="path index"):
+        episodes.reset(seed=0)
+
+
+def test_robust_slip_law_feeds_on_the_estimator_as_built():
+    import baselines
+
+    policy = baselines.make("lpsi_slip_robust")
+    with pytest.raises(AttributeError):
+        policy.estimated = True  # fixed at construction: build another
+
+
 def test_a_subclass_with_its_own_act_runs_that_act():
     import baselines
     from baselines.leader import LeaderIO

@@ -181,3 +181,34 @@ def test_equal_specs_share_one_built_path_and_its_search_index(monkeypatch):
     paths.make("figure_eight")  # evicts "straight"
     assert len(registry._built) == 2
     assert paths.make("circle") is a and paths.make("straight") is not b
+
+
+def test_a_pool_of_one_path_answers_every_formation_whatever_its_index():
+    pool = paths.PathPool([{"name": "circle", "radius": 4.0}])
+    points = np.array([[5.0, 0.5], [5.0, 0.5]])
+    index = np.array([0, 7])  # a family's index: the one path answers for every formation
+    lateral = pool.frame(points, np.zeros(2, dtype=np.int64), index)[1]
+    np.testing.assert_array_equal(lateral, pool.query(points, index=index).lateral)
+    reference = pool.reference_array(np.array([1.0, 1.0]), index)
+    np.testing.assert_array_equal(reference[0], reference[1])
+
+
+def test_the_compiled_queries_name_a_bad_path_or_segment_index():
+    pool = paths.PathPool([{"name": "l_shape"}, {"name": "straight"}])
+    points = np.zeros((1, 2))
+    with pytest.raises(ValueError, match=r"path index 2\.\.2 outside .* \[0, 1\]"):
+        pool.frame(points, np.zeros(1, dtype=np.int64), np.array([2]))
+    with pytest.raises(ValueError, match="path index"):
+        pool.reference_array(np.zeros(1), np.array([-1]))
+    with pytest.raises(ValueError, match="segment index"):  # the straight line has one
+        pool.frame(points, np.ones(1, dtype=np.int64), np.array([1]))
+    segment = pool.frame(points, np.ones(1, dtype=np.int64), np.array([0]))[0]
+    assert segment.tolist() == [1]  # the L's second segment is one
+
+
+def test_a_polyline_reference_at_a_nan_time_is_the_numpy_one():
+    pool = paths.PathPool([{"name": "l_shape"}])
+    got = pool.reference_array(np.array([np.nan]))
+    want = pool.reference(np.array([np.nan]))
+    assert np.isnan(got[0, 0]) and np.isnan(want.x[0])
+    assert got[0, 2] == want.heading[0]

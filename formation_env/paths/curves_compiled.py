@@ -261,9 +261,9 @@ def closest_x(c, px, py):
     foot = (px + slope * (py - offset)) / (1.0 + slope**2)
     bound = min(abs(py - sinusoid_at(c, px)[0]),
                 math.hypot(px - foot, py - sinusoid_at(c, foot)[0]))  # fmt: skip
-    needed = math.ceil(2.0 * bound / row[SEARCH_SPACING])
-    level = min(max(math.ceil(math.log2(max(needed, 1.0))), 2), MAX_GRID_LEVEL)
-    cells = 2**level
+    needed = np.ceil(2.0 * bound / row[SEARCH_SPACING])  # a float: no overflow far away
+    level = min(max(np.ceil(np.log2(max(needed, 1.0))), 2.0), float(MAX_GRID_LEVEL))
+    cells = 2 ** int(level)
     step = 2.0 * bound / cells
     # The grid's samples i = 0 .. cells + 2 at px + step (i − 1 − cells/2); its interior
     # discrete local minima, the two best (the first of equals).

@@ -161,13 +161,17 @@ def _frame(points, index, segment, lateral, heading, curvature, f):
     squares = np.empty(f.sample_u.shape[1])  # the curves' scratch space
     for b in range(points.shape[0]):
         k = index[b]
+        if k < 0 or k >= f.kinds.size:
+            raise ValueError("CompiledFrame.frame: a path index outside the family")
+        s = segment[b]
+        if s < 0 or s >= max(f.num[k, 0], 1) or (s > 0 and f.kinds[k] != POLYLINE):
+            raise ValueError("CompiledFrame.frame: a segment index outside its path's segments")
         px, py = points[b, 0], points[b, 1]
         if not (math.isfinite(px) and math.isfinite(py)):
             lateral[b] = heading[b] = curvature[b] = np.nan
             continue
         kind = f.kinds[k]
         if kind == POLYLINE:
-            s = segment[b]
             along = (px - f.starts[k, s, 0]) * f.directions[k, s, 0]
             along += (py - f.starts[k, s, 1]) * f.directions[k, s, 1]
             if along > f.lengths[k, s] and s < f.num[k, 0] - 1:

@@ -30,11 +30,30 @@ class PathPool:
     def __len__(self) -> int:
         return len(self.paths)
 
+    def formation_index(self, index: np.ndarray | None, batch: int) -> np.ndarray:
+        """(B,) int64 the pool entry each formation follows, as the compiled queries read it:
+        all 0 for a pool of one path (which answers every formation, whatever ``index``
+        says, as the numpy queries do) or when ``index`` is None; else ``index``, checked to
+        name an entry of the pool (``ValueError`` otherwise)."""
+        if index is None or len(self.paths) == 1:
+            return np.zeros(batch, dtype=np.int64)
+        return self._checked(index)
+
+    def _checked(self, index: np.ndarray) -> np.ndarray:
+        index = np.asarray(index, dtype=np.int64)
+        if index.size and (index.min() < 0 or index.max() >= len(self.paths)):
+            raise ValueError(
+                f"path index {int(index.min())}..{int(index.max())} outside this PathPool's "
+                f"[0, {len(self.paths) - 1}] ({len(self.paths)} paths): a leader given its "
+                "own family of paths runs in a scenario that draws from another"
+            )
+        return index
+
     def _groups(self, index: np.ndarray | None):
         if len(self.paths) == 1 or index is None:
             yield self.paths[0], slice(None)
             return
-        index = np.asarray(index)
+        index = self._checked(index)
         for k in np.unique(index):
             yield self.paths[int(k)], np.flatnonzero(index == k)
 
@@ -93,10 +112,8 @@ class PathPool:
         if self.compiled_frame() is None or times.ndim != 1:
             ref = self.reference(times, index)
             return np.stack((ref.x, ref.y, ref.heading, ref.speed, ref.turn_rate), axis=-1)
-        if index is None:
-            index = np.zeros(times.size, dtype=np.int64)
         out = np.empty((times.size, 5))
-        references(times, np.asarray(index, dtype=np.int64), self._compiled.arrays, out)
+        references(times, self.formation_index(index, times.size), self._compiled.arrays, out)
         return out
 
     def compiled_frame(self) -> compiled.CompiledFrame | None:
@@ -114,8 +131,7 @@ class PathPool:
         A family of built-in paths runs one compiled call for the whole batch (``frame.py``);
         one with a path of another class runs the numpy queries."""
         if self.compiled_frame() is not None:
-            if index is None:
-                index = np.zeros(len(points), dtype=np.int64)
+            index = self.formation_index(index, len(points))
             return self._compiled.frame(points, segment, index)
         segment = self.advance(points, segment, index)
         q = self.query(points, segment, index)

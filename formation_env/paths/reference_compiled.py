@@ -29,6 +29,8 @@ def references(times, index, f, out):
     the path ``index[b]`` of the family ``f``."""
     for b in range(times.size):
         k, t = index[b], times[b]
+        if k < 0 or k >= f.kinds.size:
+            raise ValueError("references: a path index outside the family")
         kind = f.kinds[k]
         speed = f.scalars[k, curves.SPEED]
         if kind == SINUSOID:
@@ -36,8 +38,8 @@ def references(times, index, f, out):
         elif kind == POLYLINE:
             arc = speed * t
             n = f.num[k, 0]
-            # searchsorted(offsets, s, side="left") − 1, at least 0
-            s, high = 0, n
+            # searchsorted(offsets, s, side="left") − 1, at least 0 (NaN sorts last)
+            s, high = (n, n) if math.isnan(arc) else (0, n)
             while s < high:
                 middle = (s + high) // 2
                 if f.offsets[k, middle] < arc:
