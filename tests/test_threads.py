@@ -18,3 +18,16 @@ def test_importing_the_package_sets_a_passive_wait_unless_chosen():
     environment = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
     assert _policy_after_import(environment) == "PASSIVE"
     assert _policy_after_import({**environment, "OMP_WAIT_POLICY": "ACTIVE"}) == "ACTIVE"
+
+
+def test_kernel_threads_sets_pytorchs_threads_too_and_restores_them():
+    import numba
+    import torch
+
+    from train.kernel_threads import kernel_threads
+
+    torch.set_num_threads(2)
+    kernel, before = numba.get_num_threads(), torch.get_num_threads()
+    with kernel_threads(1):
+        assert (numba.get_num_threads(), torch.get_num_threads()) == (1, 1)
+    assert (numba.get_num_threads(), torch.get_num_threads()) == (kernel, before) == (kernel, 2)
