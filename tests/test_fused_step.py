@@ -250,27 +250,21 @@ def test_the_fused_step_names_a_non_finite_action_and_changes_nothing():
     [
         ("paper_b_mu07", {}, {"action_delay": 2}),
         ("paper_b_mu07", {}, {"residual": "lpsi_io"}),
+        ("paper_a_case1", {}, "own path"),  # kanayama on a path class of the user's own
+        ("paper_b_mu07", {}, "own path"),  # leader_io too
     ],
 )
 def test_other_set_ups_take_the_plain_route(name, changes, config):
-    episodes = _episodes(True, name, 2, None, changes, config)
-    episodes.reset(seed=0)
-    assert episodes._laws is None
-    result = episodes.step(np.zeros((2, episodes.num_followers, 2)))
-    assert np.isfinite(result.observations).all()
-
-
-@pytest.mark.parametrize("name", ["paper_a_case1", "paper_b_mu07"])
-def test_a_path_class_of_ones_own_takes_the_plain_route(name):
     from formation_env import paths
 
     class Wider(paths.CirclePath):  # a user's Path class: no compiled frame or reference
         pass
 
-    episodes = _episodes(True, name, 2, None, {}, {})
-    episodes.leader.path = paths.PathPool([Wider(radius=7.0)])
-    if hasattr(episodes.leader, "segment"):
-        episodes.leader.segment = None
+    episodes = _episodes(True, name, 2, None, changes, {} if config == "own path" else config)
+    if config == "own path":
+        episodes.leader.path = paths.PathPool([Wider(radius=7.0)])
+        if hasattr(episodes.leader, "segment"):
+            episodes.leader.segment = None
     episodes.reset(seed=0)
     assert episodes._laws is None
     result = episodes.step(np.zeros((2, episodes.num_followers, 2)))

@@ -11,7 +11,9 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
+import numba
 import numpy as np
 
 GAUSS_ORDER = 8
@@ -41,6 +43,24 @@ def cell_integrals(
     return interval_integrals(integrand, edges[:-1], edges[1:], order)
 
 
+def hermite_basis(t: Any) -> tuple:
+    """The six quintic Hermite basis polynomials on [0, 1] at t (a float or an array): value,
+    first and second derivative at 0 (h0, h1, h2) and at 1 (h3, h4, h5). The same arithmetic
+    compiled is :data:`hermite_basis_compiled` (the compiled arc-length table's)."""
+    t2 = t * t
+    t3 = t2 * t
+    h3 = t3 * (10.0 + t * (-15.0 + 6.0 * t))
+    h0 = 1.0 - h3
+    h1 = t + t3 * (-6.0 + t * (8.0 - 3.0 * t))
+    h2 = 0.5 * t2 + t3 * (-1.5 + t * (1.5 - 0.5 * t))
+    h4 = t3 * (-4.0 + t * (7.0 - 3.0 * t))
+    h5 = t3 * (0.5 + t * (-1.0 + 0.5 * t))
+    return h0, h1, h2, h3, h4, h5
+
+
+hermite_basis_compiled = numba.njit(cache=True)(hermite_basis)
+
+
 class QuinticHermite:
     """Piecewise quintic Hermite interpolant through (nodes, values, first, second derivatives).
 
@@ -66,15 +86,7 @@ class QuinticHermite:
         k = self.cell(x)
         h = self.widths[k]
         t = (x - self.nodes[k]) / h
-        t2 = t * t
-        t3 = t2 * t
-        # The six quintic Hermite basis polynomials on [0, 1].
-        h3 = t3 * (10.0 + t * (-15.0 + 6.0 * t))
-        h0 = 1.0 - h3
-        h1 = t + t3 * (-6.0 + t * (8.0 - 3.0 * t))
-        h2 = 0.5 * t2 + t3 * (-1.5 + t * (1.5 - 0.5 * t))
-        h4 = t3 * (-4.0 + t * (7.0 - 3.0 * t))
-        h5 = t3 * (0.5 + t * (-1.0 + 0.5 * t))
+        h0, h1, h2, h3, h4, h5 = hermite_basis(t)
         return (
             self.values[k] * h0
             + self.values[k + 1] * h3

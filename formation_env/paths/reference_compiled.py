@@ -20,6 +20,7 @@ import numba
 
 from . import curves_compiled as curves
 from .curves_compiled import CIRCLE, POLYLINE, SINUSOID
+from .numerics import hermite_basis_compiled
 from .parametric import NEWTON_STEPS
 
 
@@ -82,15 +83,7 @@ def _arc(table, m, u):
     ``m`` nodes, values, first and second derivatives."""
     k = min(max(curves.last_at_most(table[0], m, u), 0), m - 2)
     h = table[0, k + 1] - table[0, k]
-    t = (u - table[0, k]) / h
-    t2 = t * t
-    t3 = t2 * t
-    h3 = t3 * (10.0 + t * (-15.0 + 6.0 * t))
-    h0 = 1.0 - h3
-    h1 = t + t3 * (-6.0 + t * (8.0 - 3.0 * t))
-    h2 = 0.5 * t2 + t3 * (-1.5 + t * (1.5 - 0.5 * t))
-    h4 = t3 * (-4.0 + t * (7.0 - 3.0 * t))
-    h5 = t3 * (0.5 + t * (-1.0 + 0.5 * t))
+    h0, h1, h2, h3, h4, h5 = hermite_basis_compiled((u - table[0, k]) / h)
     return (table[1, k] * h0 + table[1, k + 1] * h3
             + h * (table[2, k] * h1 + table[2, k + 1] * h4)
             + h * h * (table[3, k] * h2 + table[3, k + 1] * h5))  # fmt: skip
