@@ -12,9 +12,11 @@ Each function follows its numpy query step for step, so the two agree to roundin
 The numpy queries find the nearest sample through a grid index; this code scans every sample
 (a few hundred), which finds the same nearest sample and a superset of the rivals.
 
-The inner functions take one path's rows (:func:`curve`, :func:`samples`), not the family's
-``FrameArrays``: numba passes a tuple of 14 arrays field by field, and through the Newton
-polish's calls that cost ~300 ns a point, more than the polish itself.
+The inner functions take one path's rows as separate arguments — the curve's five (kind, its
+scalars row, knots, their count, the spline pieces' coefficients: :func:`curve`, passed as
+``*curve(f, k)``) and its samples' four (:func:`samples`) — not the family's ``FrameArrays`` nor
+a tuple of rows: through the Newton polish's calls a tuple of arrays cost ~200 ns a point
+(the polish itself ~55 ns).
 """
 
 from __future__ import annotations
@@ -80,13 +82,13 @@ def samples(f, k):
 
 
 @numba.njit(cache=True)
-def components(c, u):
-    """(x, y, x', y', x'', y'') at parameter u of the parametric curve ``c`` (:func:`curve`): a
+def components(kind, row, knots, count, coefficients, u):
+    """(x, y, x', y', x'', y'') at parameter u of a parametric curve (:func:`curve`'s five): a
     random spline's cubic piece (clamped to its end pieces) or the lemniscate x = s sin u,
     y = s sin u cos u."""
-    if c[0] == FIGURE_EIGHT:
-        return _eight_components(c[1][SIZE], u)
-    return _spline_components(c[2], c[3], c[4], u)
+    if kind == FIGURE_EIGHT:
+        return _eight_components(row[SIZE], u)
+    return _spline_components(knots, count, coefficients, u)
 
 
 @numba.njit(cache=True)
@@ -116,9 +118,8 @@ def _cubic(coefficients, piece, axis, t):
 
 
 @numba.njit(cache=True)
-def sinusoid_at(c, x):
-    """(f, f', f'') at x of the sinusoid ``c`` (:func:`curve`)."""
-    row = c[1]
+def sinusoid_at(row, x):
+    """(f, f', f'') at x of the sinusoid with the scalars ``row``."""
     amplitude, wavenumber, slope = row[AMPLITUDE], row[WAVENUMBER], row[SLOPE]
     phase = wavenumber * x
     sine, cosine = math.sin(phase), math.cos(phase)
@@ -127,22 +128,22 @@ def sinusoid_at(c, x):
 
 
 @numba.njit(cache=True)
-def _distance_slopes(c, u, px, py):
-    """(g', g'') of g(u) = |r(u) − p|² / 2 on the curve ``c`` (a sinusoid's u is x)."""
-    if c[0] == SINUSOID:
-        value, first, second = sinusoid_at(c, u)
+def _distance_slopes(kind, row, knots, count, coefficients, u, px, py):
+    """(g', g'') of g(u) = |r(u) − p|² / 2 on a curve (a sinusoid's u is x)."""
+    if kind == SINUSOID:
+        value, first, second = sinusoid_at(row, u)
         residual = value - py
         return (u - px) + residual * first, 1.0 + first * first + residual * second
-    x, y, dx, dy, ddx, ddy = components(c, u)
+    x, y, dx, dy, ddx, ddy = components(kind, row, knots, count, coefficients, u)
     rx, ry = x - px, y - py
     return dx * rx + dy * ry, dx * dx + dy * dy + ddx * rx + ddy * ry
 
 
 @numba.njit(cache=True)
-def _minimise(c, px, py, x, low, high):
+def _minimise(kind, row, knots, count, coefficients, px, py, x, low, high):
     """``numerics.minimise_bracketed`` for one point: g on [low, high] from x (rtsafe)."""
     for _ in range(MAX_ITERATIONS):
-        slope, second = _distance_slopes(c, x, px, py)
+        slope, second = _distance_slopes(kind, row, knots, count, coefficients, x, px, py)
         if slope < 0.0:
             low = x
         if slope > 0.0:
@@ -172,17 +173,16 @@ def _sample_squared(xy, s, px, py):
 
 
 @numba.njit(cache=True)
-def _polish(c, found, px, py, sample):
+def _polish(kind, row, knots, count, coefficients, n, u, xy, ends, px, py, sample):
     """``ParametricPath._polish`` of one point from the search sample ``sample`` of the
-    curve's samples ``found`` (:func:`samples`)."""
-    count, u, xy, ends = found
-    last = count - 1
-    closed = c[1][CLOSED] != 0.0
-    period = c[1][PERIOD]
+    curve's samples (:func:`samples`' four: their count ``n``, parameters, points, end rays)."""
+    last = n - 1
+    closed = row[CLOSED] != 0.0
+    period = row[PERIOD]
     if closed:
         low = u[sample - 1] if sample > 0 else u[last] - period
         high = u[sample + 1] if sample < last else period
-        before, after = (sample - 1) % count, (sample + 1) % count
+        before, after = (sample - 1) % n, (sample + 1) % n
     else:
         before, after = max(sample - 1, 0), min(sample + 1, last)
         low, high = u[before], u[after]
@@ -198,69 +198,72 @@ def _polish(c, found, px, py, sample):
     curvature = a - 2.0 * b + d
     shift = min(max(0.5 * (a - d) / curvature, -1.0), 1.0) if curvature > 0.0 else 0.0
     start = u[sample] + ((high - u[sample]) if shift > 0.0 else (u[sample] - low)) * shift
-    result = _minimise(c, px, py, start, low, high)
+    result = _minimise(kind, row, knots, count, coefficients, px, py, start, low, high)
     if closed:
         result = u[0] + (result - u[0]) % period
     return result
 
 
 @numba.njit(cache=True)
-def _squared_distance(c, px, py, u):
-    x, y = components(c, u)[:2]
+def _squared_distance(kind, row, knots, count, coefficients, px, py, u):
+    x, y = components(kind, row, knots, count, coefficients, u)[:2]
     return (x - px) ** 2 + (y - py) ** 2
 
 
 @numba.njit(cache=True)
-def closest_parameter(c, found, px, py, squares):
-    """``ParametricPath.closest_parameter`` of one finite point: u of the closest point of the
-    curve ``c`` with samples ``found`` (the end rays excluded); ``squares`` (at least the
-    samples' count) is scratch space."""
-    count, xy = found[0], found[2]
-    for s in range(count):
-        squares[s] = _sample_squared(xy, s, px, py)
+def closest_parameter(kind, row, knots, count, coefficients, n, u, xy, ends, px, py, squares):
+    """``ParametricPath.closest_parameter`` of one finite point: the parameter of the closest
+    point of a curve (:func:`curve`'s five) with its samples (:func:`samples`' four), the end
+    rays excluded; ``squares`` (at least ``n``) is scratch space."""
     nearest, nearest_squared = 0, np.inf
-    for s in range(count):
-        if squares[s] < nearest_squared:
-            nearest, nearest_squared = s, squares[s]
-    u = _polish(c, found, px, py, nearest)
-    squared = _squared_distance(c, px, py, u)
-    row = c[1]
+    for s in range(n):
+        value = _sample_squared(xy, s, px, py)
+        squares[s] = value
+        if value < nearest_squared:
+            nearest, nearest_squared = s, value
+    best = _polish(kind, row, knots, count, coefficients, n, u, xy, ends, px, py, nearest)
+    squared = _squared_distance(kind, row, knots, count, coefficients, px, py, best)
     slack = 0.5 * row[SAMPLE_SPACING] ** 2 * (1.0 + row[MAX_CURVATURE] * math.sqrt(squared))
     within = squared + slack + 1e-12
     closed = row[CLOSED] != 0.0
     # A rival: the best discrete local minimum more than two samples from the nearest whose
     # sampled squared distance is within the sampling error of the polished one.
     rival, rival_squared = -1, np.inf
-    for s in range(count):
+    far = 0  # samples within the slack more than two from the nearest (a loop that vectorises)
+    for s in range(n):
+        gap = abs(s - nearest)
+        if closed:
+            gap = min(gap, n - gap)
+        far += (squares[s] <= within) & (gap > 2)
+    for s in range(n if far else 0):
         value = squares[s]
         if value > within or value >= rival_squared:
             continue
         gap = abs(s - nearest)
         if closed:
-            gap = min(gap, count - gap)
+            gap = min(gap, n - gap)
         if gap <= 2:
             continue
         before, after = s - 1, s + 1
         if closed:
-            before, after = before % count, after % count
-        if (before < 0 or value <= squares[before]) and (after >= count or value <= squares[after]):
+            before, after = before % n, after % n
+        if (before < 0 or value <= squares[before]) and (after >= n or value <= squares[after]):
             rival, rival_squared = s, value
     if rival >= 0:
-        other = _polish(c, found, px, py, rival)
-        if _squared_distance(c, px, py, other) < squared:
-            u = other
-    return u
+        other = _polish(kind, row, knots, count, coefficients, n, u, xy, ends, px, py, rival)
+        if _squared_distance(kind, row, knots, count, coefficients, px, py, other) < squared:
+            best = other
+    return best
 
 
 @numba.njit(cache=True)
-def closest_x(c, px, py):
-    """``SinusoidPath.closest_x`` of one finite point: x of the closest point of the sinusoid
-    ``c``."""
-    row = c[1]
+def closest_x(kind, row, knots, count, coefficients, px, py):
+    """``SinusoidPath.closest_x`` of one finite point: x of the closest point of a sinusoid
+    (:func:`curve`'s five; its scalars ``row`` the only ones read)."""
     slope, offset = row[SLOPE], row[OFFSET]
     foot = (px + slope * (py - offset)) / (1.0 + slope**2)
-    bound = min(abs(py - sinusoid_at(c, px)[0]),
-                math.hypot(px - foot, py - sinusoid_at(c, foot)[0]))  # fmt: skip
+    bound = min(abs(py - sinusoid_at(row, px)[0]),
+                math.hypot(px - foot, py - sinusoid_at(row, foot)[0]))  # fmt: skip
     needed = np.ceil(2.0 * bound / row[SEARCH_SPACING])  # a float: no overflow far away
     level = min(max(np.ceil(np.log2(max(needed, 1.0))), 2.0), float(MAX_GRID_LEVEL))
     cells = 2 ** int(level)
@@ -268,10 +271,10 @@ def closest_x(c, px, py):
     # The grid's samples i = 0 .. cells + 2 at px + step (i − 1 − cells/2); its interior
     # discrete local minima, the two best (the first of equals).
     best, best_value, second, second_value = -1, np.inf, -1, np.inf
-    left = _grid_squared(c, px, py, step, cells, 0)
-    centre = _grid_squared(c, px, py, step, cells, 1)
+    left = _grid_squared(row, px, py, step, cells, 0)
+    centre = _grid_squared(row, px, py, step, cells, 1)
     for i in range(1, cells + 2):
-        right = _grid_squared(c, px, py, step, cells, i + 1)
+        right = _grid_squared(row, px, py, step, cells, i + 1)
         if centre <= left and centre <= right:
             if centre < best_value:
                 second, second_value = best, best_value
@@ -282,11 +285,11 @@ def closest_x(c, px, py):
     max_slope, max_second = row[MAX_SLOPE], row[MAX_SECOND]
     curvature_term = bound * (1.0 + 2.0 * max_slope) * max_second
     slack = 0.5 * step**2 * (1.0 + max_slope**2 + curvature_term) + 1e-12
-    x = _grid_polish(c, px, py, step, cells, best)
+    x = _grid_polish(kind, row, knots, count, coefficients, px, py, step, cells, best)
     if second >= 0 and second_value <= best_value + slack:
-        other = _grid_polish(c, px, py, step, cells, second)
-        first_squared = (x - px) ** 2 + (sinusoid_at(c, x)[0] - py) ** 2
-        if (other - px) ** 2 + (sinusoid_at(c, other)[0] - py) ** 2 < first_squared:
+        other = _grid_polish(kind, row, knots, count, coefficients, px, py, step, cells, second)
+        first_squared = (x - px) ** 2 + (sinusoid_at(row, x)[0] - py) ** 2
+        if (other - px) ** 2 + (sinusoid_at(row, other)[0] - py) ** 2 < first_squared:
             x = other
     return x
 
@@ -297,20 +300,20 @@ def _grid_x(px, step, cells, i):
 
 
 @numba.njit(cache=True)
-def _grid_squared(c, px, py, step, cells, i):
+def _grid_squared(row, px, py, step, cells, i):
     x = _grid_x(px, step, cells, i)
-    return (x - px) ** 2 + (sinusoid_at(c, x)[0] - py) ** 2
+    return (x - px) ** 2 + (sinusoid_at(row, x)[0] - py) ** 2
 
 
 @numba.njit(cache=True)
-def _grid_polish(c, px, py, step, cells, i):
+def _grid_polish(kind, row, knots, count, coefficients, px, py, step, cells, i):
     """The Newton polish of the grid's local minimum ``i`` between its neighbours, from the
     vertex of the parabola through the three sampled distances."""
-    before = _grid_squared(c, px, py, step, cells, i - 1)
-    centre = _grid_squared(c, px, py, step, cells, i)
-    after = _grid_squared(c, px, py, step, cells, i + 1)
+    before = _grid_squared(row, px, py, step, cells, i - 1)
+    centre = _grid_squared(row, px, py, step, cells, i)
+    after = _grid_squared(row, px, py, step, cells, i + 1)
     curvature = before - 2.0 * centre + after
     shift = 0.5 * (before - after) / curvature if curvature > 0.0 else 0.0
     start = _grid_x(px, step, cells, i) + min(max(shift, -1.0), 1.0) * step
     low, high = _grid_x(px, step, cells, i - 1), _grid_x(px, step, cells, i + 1)
-    return _minimise(c, px, py, start, low, high)
+    return _minimise(kind, row, knots, count, coefficients, px, py, start, low, high)

@@ -191,30 +191,31 @@ def _frame(points, index, segment, lateral, heading, curvature, f):
             heading[b] = curves.wrap(math.atan2(ry, rx) + sign * 0.5 * np.pi)
             curvature[b] = sign / row[curves.RADIUS]
         elif kind == SINUSOID:
-            c = curves.curve(f, k)
-            x = curves.closest_x(c, px, py)
-            value, first, second = curves.sinusoid_at(c, x)
+            x = curves.closest_x(*curves.curve(f, k), px, py)
+            value, first, second = curves.sinusoid_at(f.scalars[k], x)
             speed = math.hypot(1.0, first)
             lateral[b] = ((py - value) - first * (px - x)) / speed
             heading[b] = math.atan(first)
             curvature[b] = second / speed**3
         else:
-            c, found = curves.curve(f, k), curves.samples(f, k)
-            lateral[b], heading[b], curvature[b] = _curve_frame(c, found, px, py, squares)
+            lateral[b], heading[b], curvature[b] = _curve_frame(
+                *curves.curve(f, k), *curves.samples(f, k), px, py, squares
+            )
 
 
 @numba.njit(cache=True)
-def _curve_frame(c, found, px, py, squares):
+def _curve_frame(kind, row, knots, count, coefficients, n, u_samples, xy, ends, px, py, squares):
     """(lateral, heading, curvature) of a parametric curve at its closest point to p, the end
     rays of an open curve winning where nearer (``ParametricPath._query_flat``)."""
-    u = curves.closest_parameter(c, found, px, py, squares)
-    x, y, dx, dy, ddx, ddy = curves.components(c, u)
+    u = curves.closest_parameter(
+        kind, row, knots, count, coefficients, n, u_samples, xy, ends, px, py, squares
+    )
+    x, y, dx, dy, ddx, ddy = curves.components(kind, row, knots, count, coefficients, u)
     speed = math.hypot(dx, dy)
     tx, ty = dx / speed, dy / speed
     bend = (dx * ddy - dy * ddx) / speed**3
-    if c[1][curves.CLOSED] == 0.0:
+    if row[curves.CLOSED] == 0.0:
         squared = (px - x) ** 2 + (py - y) ** 2
-        ends = found[3]
         for end in range(2):
             ax, ay = ends[end, 0, 0], ends[end, 0, 1]
             ex, ey = ends[end, 1, 0], ends[end, 1, 1]

@@ -35,7 +35,7 @@ def references(times, index, f, out):
         kind = f.kinds[k]
         speed = f.scalars[k, curves.SPEED]
         if kind == SINUSOID:
-            _sinusoid(curves.curve(f, k), t, out[b])
+            _sinusoid(f.scalars[k], t, out[b])
         elif kind == POLYLINE:
             arc = speed * t
             n = f.num[k, 0]
@@ -61,16 +61,16 @@ def references(times, index, f, out):
             out[b, 2] = curves.wrap(angle + sign * 0.5 * math.pi)
             out[b, 3], out[b, 4] = speed, sign * speed / radius
         else:
-            _curve(curves.curve(f, k), f.table[k], f.num[k, 2], f.ends[k], speed * t, out[b])
+            _curve(*curves.curve(f, k), f.table[k], f.num[k, 2], f.ends[k], speed * t, out[b])
             out[b, 3] = speed
             out[b, 4] = speed * out[b, 4]  # the curvature times v_r
 
 
 @numba.njit(cache=True)
-def _sinusoid(c, t, out):
-    speed_x = c[1][curves.SPEED]
-    x = c[1][curves.X0] + speed_x * t
-    value, first, second = curves.sinusoid_at(c, x)
+def _sinusoid(row, t, out):
+    speed_x = row[curves.SPEED]
+    x = row[curves.X0] + speed_x * t
+    value, first, second = curves.sinusoid_at(row, x)
     out[0], out[1] = x, value
     out[2] = math.atan(first)
     out[3] = speed_x * math.hypot(1.0, first)
@@ -90,11 +90,12 @@ def _arc(table, m, u):
 
 
 @numba.njit(cache=True)
-def _curve(c, table, m, ends, arc_length, out):
-    """``ParametricPath.at_arc_length`` on the curve ``c`` with its arc-length ``table`` of
-    ``m`` nodes and end rays ``ends``: point, heading and curvature into out[0, 1, 2, 4]."""
-    length = c[1][curves.LENGTH]
-    closed = c[1][curves.CLOSED] != 0.0
+def _curve(kind, row, knots, count, coefficients, table, m, ends, arc_length, out):
+    """``ParametricPath.at_arc_length`` on a curve (``curves.curve``'s five) with its
+    arc-length ``table`` of ``m`` nodes and end rays ``ends``: point, heading and curvature
+    into out[0, 1, 2, 4]."""
+    length = row[curves.LENGTH]
+    closed = row[curves.CLOSED] != 0.0
     if closed:
         arc_length = arc_length % length
     # parameter_of_arc_length: the cell's linear guess, then Newton inside the cell
@@ -104,9 +105,9 @@ def _curve(c, table, m, ends, arc_length, out):
     fraction = (target - table[1, cell]) / (table[1, cell + 1] - table[1, cell])
     u = low + fraction * (high - low)
     for _ in range(NEWTON_STEPS):
-        slope = curves.components(c, u)
+        slope = curves.components(kind, row, knots, count, coefficients, u)
         u = min(max(u - (_arc(table, m, u) - target) / math.hypot(slope[2], slope[3]), low), high)
-    x, y, dx, dy, ddx, ddy = curves.components(c, u)
+    x, y, dx, dy, ddx, ddy = curves.components(kind, row, knots, count, coefficients, u)
     speed = math.hypot(dx, dy)
     tx, ty = dx / speed, dy / speed
     bend = (dx * ddy - dy * ddx) / speed**3
