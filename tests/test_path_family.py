@@ -212,3 +212,17 @@ def test_a_polyline_reference_at_a_nan_time_is_the_numpy_one():
     want = pool.reference(np.array([np.nan]))
     assert np.isnan(got[0, 0]) and np.isnan(want.x[0])
     assert got[0, 2] == want.heading[0]
+
+
+def test_a_path_index_of_another_length_than_the_points_is_refused():
+    pool = paths.PathPool([{"name": "l_shape"}, {"name": "circle"}])
+    points, segment = np.zeros((6, 2)), np.zeros(6, dtype=np.int64)
+    short = np.array([1, 1])
+    with pytest.raises(ValueError, match=r"path index of shape \(2,\) for 6 formations"):
+        pool.frame(points, segment, short)
+    with pytest.raises(ValueError, match="path index of shape"):
+        pool.reference_array(np.zeros(6), short)
+    with pytest.raises(ValueError, match="path index of shape"):
+        pool.query(points, index=short)  # the numpy queries too
+    with pytest.raises(ValueError, match="segment"):
+        pool.compiled_frame().frame(points, segment[:2], np.zeros(6, dtype=np.int64))

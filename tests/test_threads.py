@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 
 def _policy_after_import(environment):
     code = "import os, formation_env; print(os.environ['OMP_WAIT_POLICY'])"
@@ -20,14 +22,19 @@ def test_importing_the_package_sets_a_passive_wait_unless_chosen():
     assert _policy_after_import({**environment, "OMP_WAIT_POLICY": "ACTIVE"}) == "ACTIVE"
 
 
-def test_kernel_threads_sets_pytorchs_threads_too_and_restores_them():
+def test_the_thread_blocks_set_and_restore_the_kernels_and_pytorchs_threads():
     import numba
-    import torch
 
-    from train.kernel_threads import kernel_threads
+    torch = pytest.importorskip("torch")
+    from train.kernel_threads import kernel_threads, torch_threads
 
     torch.set_num_threads(2)
-    kernel, before = numba.get_num_threads(), torch.get_num_threads()
-    with kernel_threads(1):
+    kernel = numba.get_num_threads()
+    with kernel_threads(1), torch_threads(1):
         assert (numba.get_num_threads(), torch.get_num_threads()) == (1, 1)
-    assert (numba.get_num_threads(), torch.get_num_threads()) == (kernel, before) == (kernel, 2)
+    assert (numba.get_num_threads(), torch.get_num_threads()) == (kernel, 2)
+    with pytest.raises(RuntimeError), torch_threads(1):
+        raise RuntimeError  # restored after an exception too
+    assert torch.get_num_threads() == 2
+    with torch_threads(None):
+        assert torch.get_num_threads() == 2

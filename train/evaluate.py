@@ -39,7 +39,7 @@ from formation_env.episode import EnvConfig, FormationEpisodes
 from formation_env.observe import formation_view
 from formation_env.presets import get as get_scenario
 from formation_env.scenario import Scenario
-from train.kernel_threads import kernel_threads, set_kernel_threads
+from train.kernel_threads import kernel_threads, set_kernel_threads, torch_threads
 
 METRICS = (
     "procrustes_mean",
@@ -234,7 +234,8 @@ def evaluate(
             # the cores are the workers' too (a batch that runs the threaded kernel only: its
             # threads' start would make a later call's workers spawn, see start_method)
             threaded = bool(remote) and episodes >= PARALLEL_MIN_BATCH
-            with kernel_threads(1 if threaded else None):
+            # a saved model's PyTorch too: one thread while the workers run
+            with kernel_threads(1 if threaded else None), torch_threads(1 if remote else None):
                 for label in labels:
                     if label not in remote:
                         raw[label] = run_episodes(resolved[label], base, episodes, seed,

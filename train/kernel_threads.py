@@ -1,5 +1,5 @@
-"""The compiled kernel's thread count for a block of work that shares the cores with worker
-processes (``formation evaluate``, ES training), and PyTorch's where it is loaded.
+"""The compiled kernel's thread count, and PyTorch's, for a block of work that shares the
+cores with worker processes (``formation evaluate``, ES training).
 
 Each process that runs a batch of 32 formations or more takes the threaded kernel, whose
 threads wait for each other at the end of every call. With several such processes on the
@@ -8,9 +8,9 @@ machine of docs/benchmarks.md one thread per process made ES training about 6% f
 (docs/training.md) and ``formation evaluate`` a median 0.35 s faster. The numbers do not
 depend on the thread count (each formation is computed alone). PyTorch's intra-op threads
 (a saved SB3 model's network, run by the main process of ``formation evaluate`` while the
-workers run the baselines) are set alike: its small products gain nothing from a second
-thread on cores the workers use (the shipped PPO's actions are the same bits on one thread
-and on two).
+workers run the baselines) are set with :func:`torch_threads`: its small products gain
+nothing from a second thread on cores the workers use (the shipped PPO's actions are the same
+bits on one thread and on two).
 """
 
 from __future__ import annotations
@@ -31,20 +31,29 @@ def set_kernel_threads(count: int) -> int:
 
 @contextlib.contextmanager
 def kernel_threads(count: int | None) -> Iterator[None]:
-    """The kernel's threads in this process (and PyTorch's, if it is loaded) set to ``count``
-    inside the block, restored after (None: unchanged, and numba's threading layer not
-    started)."""
+    """The kernel's threads in this process set to ``count`` inside the block, restored after
+    (None: unchanged, and numba's threading layer not started)."""
     if count is None:
         yield
         return
     before = set_kernel_threads(count)
-    torch = sys.modules.get("torch")  # loaded by a saved model; not imported here
-    torch_before = torch.get_num_threads() if torch is not None else None
-    if torch is not None:
-        torch.set_num_threads(count)
     try:
         yield
     finally:
         set_kernel_threads(before)
-        if torch is not None:
-            torch.set_num_threads(torch_before)
+
+
+@contextlib.contextmanager
+def torch_threads(count: int | None) -> Iterator[None]:
+    """PyTorch's intra-op threads set to ``count`` inside the block, restored after, when
+    PyTorch is loaded (a saved model imports it; this does not); None: unchanged."""
+    torch = sys.modules.get("torch")
+    if count is None or torch is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)

@@ -104,8 +104,14 @@ class CompiledFrame:
         points (B, 2) of formations following paths ``index`` (B,) on ``segment`` (B,)."""
         points = np.ascontiguousarray(points, dtype=float)
         out_segment = np.asarray(segment, dtype=np.int64).copy()
-        lateral, heading, curvature = (np.empty(points.shape[0]) for _ in range(3))
-        index = np.asarray(index, dtype=np.int64)
+        index = np.ascontiguousarray(index, dtype=np.int64)
+        batch = len(points)
+        if points.shape != (batch, 2) or (batch,) != out_segment.shape or (batch,) != index.shape:
+            raise ValueError(
+                f"CompiledFrame.frame: points {points.shape}, segment {out_segment.shape} and "
+                f"index {index.shape} must be (B, 2), (B,) and (B,)"
+            )
+        lateral, heading, curvature = (np.empty(batch) for _ in range(3))
         _frame(points, index, out_segment, lateral, heading, curvature, self.arrays)
         return out_segment, lateral, heading, curvature
 

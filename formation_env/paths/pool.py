@@ -35,6 +35,8 @@ class PathPool:
         all 0 for a pool of one path (which answers every formation, whatever ``index``
         says, as the numpy queries do) or when ``index`` is None; else ``index``, checked to
         name an entry of the pool (``ValueError`` otherwise)."""
+        if index is not None and np.shape(index) != (batch,):
+            raise ValueError(f"path index of shape {np.shape(index)} for {batch} formations")
         if index is None or len(self.paths) == 1:
             return np.zeros(batch, dtype=np.int64)
         return self._checked(index)
@@ -49,10 +51,12 @@ class PathPool:
             )
         return index
 
-    def _groups(self, index: np.ndarray | None):
+    def _groups(self, index: np.ndarray | None, batch: tuple):
         if len(self.paths) == 1 or index is None:
             yield self.paths[0], slice(None)
             return
+        if np.shape(index) != batch:
+            raise ValueError(f"path index of shape {np.shape(index)} for formations {batch}")
         index = self._checked(index)
         for k in np.unique(index):
             yield self.paths[int(k)], np.flatnonzero(index == k)
@@ -62,7 +66,7 @@ class PathPool:
     ) -> PathQuery:
         """Closest-point query of formation b's point (B, 2) on path ``index[b]``."""
         points = np.asarray(points, dtype=float)
-        groups = list(self._groups(index))
+        groups = list(self._groups(index, points.shape[:-1]))
         if len(groups) == 1:
             return groups[0][0].query(points, segment)
         batch = points.shape[0]
@@ -87,14 +91,14 @@ class PathPool:
         points = np.asarray(points, dtype=float)
         segment = np.asarray(segment, dtype=np.int64)
         out = segment.copy()
-        for path, rows in self._groups(index):
+        for path, rows in self._groups(index, points.shape[:-1]):
             out[rows] = path.advance(points[rows], segment[rows])
         return out
 
     def reference(self, t: np.ndarray, index: np.ndarray | None = None) -> Reference:
         """Time-parametrised reference at per-formation times ``t`` (B,)."""
         times = np.asarray(t, dtype=float)
-        groups = list(self._groups(index))
+        groups = list(self._groups(index, times.shape))
         if len(groups) == 1:
             return groups[0][0].reference(times)
         fields = {name: np.empty(times.shape) for name in Reference._fields}
