@@ -1,5 +1,6 @@
 """The curved paths' closest points, compiled: one formation's point at a time, in scalar code,
-for :func:`formation_env.paths.frame._frame` (docs/paths.md, "The compiled frame").
+for :func:`formation_env.paths.frame._frame` (docs/paths.md, "The compiled frame and
+reference").
 
 Each function follows its numpy query step for step, so the two agree to rounding:
 - the parametric curves (``random_spline``, ``figure_eight``): the nearest search sample,
@@ -30,7 +31,7 @@ from .numerics import NEWTON_ACCEPT
 from .sinusoid import MAX_GRID_LEVEL
 
 POLYLINE, SPLINE, CIRCLE, FIGURE_EIGHT, SINUSOID = 0, 1, 2, 3, 4
-"""Path kinds of a compiled family (``frame.CompiledFrame.kinds``)."""
+"""Path kinds of a compiled family (``frame.FrameArrays.kinds``)."""
 
 # Columns of ``FrameArrays.scalars`` (P, 10) by kind. Every kind: the reference speed.
 SPEED = 0

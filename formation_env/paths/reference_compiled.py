@@ -2,11 +2,12 @@
 each formation at its own time on its own path of a compiled family (``frame.FrameArrays``), in
 one call; what a tracking leader (``kanayama``) reads at every control step.
 
-The same steps as each path's numpy ``_reference_flat`` (docs/paths.md, "References"):
+The same steps as each path's numpy ``_reference_flat`` (docs/paths.md, each path's
+``reference(t)``):
 - polylines: the point at arc length s = v_r t on the segment holding it (a vertex belongs to
   the segment ending there), heading that segment's, no turn;
 - circle: the angle v_r t / R from the start, in the direction of travel;
-- the parametric curves: s = v_r t (wrapped once round a closed curve), u(s) by Newton on the
+- the parametric curves: s = v_r t (modulo the length of a closed curve), u(s) by Newton on the
   arc-length table from the cell's linear guess, then the curve's point, tangent and curvature
   at u; an open curve continues along its end rays;
 - sinusoid: x_r = x0 + a t, θ_r = atan f'(x_r), v_r = a √(1 + f'²), ω_r = a f''/(1 + f'²).
