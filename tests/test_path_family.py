@@ -226,3 +226,17 @@ def test_a_path_index_of_another_length_than_the_points_is_refused():
         pool.query(points, index=short)  # the numpy queries too
     with pytest.raises(ValueError, match="segment"):
         pool.compiled_frame().frame(points, segment[:2], np.zeros(6, dtype=np.int64))
+
+
+def test_a_curve_too_long_to_scan_keeps_the_numpy_queries():
+    from formation_env.paths.frame import MAX_SCAN_SAMPLES, CompiledFrame
+
+    long = paths.make({"name": "figure_eight", "size": 600.0})  # ~3.7 km
+    assert long._sample_u.size > MAX_SCAN_SAMPLES
+    pool = paths.PathPool([long, {"name": "circle"}])
+    assert pool.compiled_frame() is None
+    with pytest.raises(ValueError, match="figure_eight|FigureEight"):
+        CompiledFrame(pool.paths)
+    points, index = np.array([[1.0, 0.5], [5.0, 0.1]]), np.array([0, 1])
+    lateral = pool.frame(points, np.zeros(2, dtype=np.int64), index)[1]
+    np.testing.assert_array_equal(lateral, pool.query(points, index=index).lateral)

@@ -15,7 +15,8 @@ the given segment's line after the switch rule, the circle in closed form, the c
 :meth:`PathPool.frame` uses this kernel for every family of built-in paths, a single path too
 (first for families; since the compiled control step also for one path, where the numpy query
 alone cost ~5x the physics of a batch-1 step). A path of another class (a user's own ``Path``
-subclass) has no compiled form: its family takes the numpy queries.
+subclass), or a curve longer than :data:`MAX_SCAN_SAMPLES` search samples, has no compiled
+form: its family takes the numpy queries.
 """
 
 from __future__ import annotations
@@ -42,9 +43,18 @@ KINDS = {LShapePath: POLYLINE, StraightPath: POLYLINE, RandomSplinePath: SPLINE,
 redefine the queries)."""
 
 
+MAX_SCAN_SAMPLES = 4096
+"""The most search samples of a curve the compiled frame scans (a curve ~2 km long at the
+0.5 m spacing); a family with a longer curve keeps the numpy queries, whose grid index looks
+at a few samples a point however long the curve."""
+
+
 def supports(paths: Sequence[Path]) -> bool:
-    """True when every path of the family has a compiled frame and reference."""
-    return all(type(p) in KINDS for p in paths)
+    """True when every path of the family has a compiled frame and reference: a built-in
+    class, and a curve of at most :data:`MAX_SCAN_SAMPLES` search samples."""
+    return all(
+        type(p) in KINDS and len(getattr(p, "_sample_u", ())) <= MAX_SCAN_SAMPLES for p in paths
+    )
 
 
 class FrameArrays(NamedTuple):
@@ -71,8 +81,11 @@ class CompiledFrame:
 
     def __init__(self, paths: Sequence[Path]) -> None:
         if not supports(paths):
-            names = sorted({type(p).__name__ for p in paths if type(p) not in KINDS})
-            raise ValueError(f"CompiledFrame supports the built-in path classes, got {names}")
+            names = sorted({repr(p) for p in paths if not supports([p])})
+            raise ValueError(
+                "CompiledFrame supports the built-in path classes with at most "
+                f"{MAX_SCAN_SAMPLES} search samples, got {names}"
+            )
         count = len(paths)
         lines = [p for p in paths if KINDS[type(p)] == POLYLINE]
         curves_ = [p for p in paths if KINDS[type(p)] in (SPLINE, FIGURE_EIGHT)]
