@@ -21,7 +21,9 @@ their state. The same compiled functions as the policies' ``act`` (path frame,
 ``kanayama._tracking_commands``,
 ``lpsi_compiled.io_torques``, ``slip_torques`` and ``kinematic_commands``,
 ``sliding_mode_compiled.sliding_mode_step``) compute the commands: the fused and the plain
-steps agree bitwise (tests/test_fused_step.py).
+steps agree bitwise (tests/test_fused_step.py); the laws' diagnostics (``kanayama``'s last error
+and command, the sliding-mode laws' ``last_internals``) are written in place, for the command
+of the next step.
 """
 
 from __future__ import annotations
@@ -92,6 +94,10 @@ class TeammateLaw(NamedTuple):
     integral: np.ndarray = np.zeros((0, 0, 2))
     start: np.ndarray = np.zeros(0)
     pending: np.ndarray = np.zeros(0, dtype=np.bool_)
+    # smc and itvsmc: the policy's last_internals, written for the formations acted on: the
+    # times since reset (B,) and (error, surface, command, clipped) (4, B, F, 2)
+    internal_time: np.ndarray = np.zeros(0)
+    internals: np.ndarray = np.zeros((4, 0, 0, 2))
 
 
 NO_TEAMMATE_LAW = TeammateLaw(NO_TEAMMATES, np.zeros(0, np.int64), np.zeros(8), np.zeros(3))
@@ -238,16 +244,19 @@ def _sliding_teammates(teammates, motion, errors, parents, desired_distance, des
         elapsed[b] = steps[b] * t[1] - teammates.start[b]
         every = every and rows[b]
     kept = integral if every else integral.copy()
-    error, surface = np.empty((batch, followers, 2)), np.empty((batch, followers, 2))
-    command, clipped = np.empty((batch, followers, 2)), np.empty((batch, followers, 2))
+    found = np.empty((4, batch, followers, 2))  # error, surface, command, clipped
     sliding_mode_step(motion, errors, parents, desired_distance, desired_bearing, t[0], elapsed,
-                      t[1], p[0], p[1], p[2], p[3], p[4], p[5], integral, t[2:4], error,
-                      surface, command, clipped)  # fmt: skip
-    if not every:
-        for b in range(batch):
-            if not rows[b]:
-                integral[b] = kept[b]
-    return clipped
+                      t[1], p[0], p[1], p[2], p[3], p[4], p[5], integral, t[2:4], found[0],
+                      found[1], found[2], found[3])  # fmt: skip
+    internals = teammates.internals
+    for b in range(batch):
+        if not rows[b]:
+            integral[b] = kept[b]
+        elif internals.shape[1] == batch:
+            teammates.internal_time[b] = elapsed[b]
+            for k in range(4):
+                internals[k, b] = found[k, b]
+    return found[3]
 
 
 @njit(cache=True)

@@ -482,8 +482,9 @@ class _SlidingMode(Policy):
         this policy's own parameters, integral and reset times (and ``itvsmc``'s formations
         that wait for the leader's first broadcast: the env tightens their design with
         :meth:`ITVSMC.tighten_first` when it arrives): ``baselines.fused_step.TeammateLaw``.
-        None for subclasses with their own ``act``. On the fused route ``last_internals`` is
-        not filled."""
+        None for subclasses with their own ``act``. On that route ``last_internals`` holds
+        arrays the step fills in place, at its end, for the command of the next step (as
+        ``act`` would on the step's view)."""
         from baselines import fused_step
 
         if type(self) not in (SMC, ITVSMC):
@@ -494,9 +495,17 @@ class _SlidingMode(Policy):
         pending = getattr(self, "_pending", None)
         if pending is None or self.design.initial_leader != "first_command":
             pending = np.zeros(0, dtype=bool)
+        shape = self._integral.shape
+        held = getattr(self, "_fused_internals", None)  # kept across partial resets
+        if held is None or held[1].shape != (4, *shape):
+            held = self._fused_internals = (np.zeros(shape[0]), np.zeros((4, *shape)))
+        time, internals = held
+        self.last_internals = {"time": time, "error": internals[0], "surface": internals[1],
+                               "command": internals[2], "clipped": internals[3]}  # fmt: skip
         return fused_step.TeammateLaw(
             fused_step.SLIDING_MODE, np.array(slots, dtype=np.int64), np.zeros(8), law,
             surface=self._surface, integral=self._integral, start=self._start, pending=pending,
+            internal_time=time, internals=internals,
         )  # fmt: skip
 
 

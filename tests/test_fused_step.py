@@ -216,6 +216,32 @@ def test_the_robust_slip_law_fused_equals_its_plain_act(name, batch, learners):
     assert not np.array_equal(plain_law[-1][9], runs[0][-1][9])
 
 
+@pytest.mark.parametrize("teammates", ["smc", "itvsmc"])
+def test_sliding_mode_internals_on_the_fused_route_are_those_of_act(teammates):
+    import copy
+
+    import baselines
+
+    policy = baselines.make(teammates, initial_leader="bounds") if teammates == "itvsmc" else None
+    episodes = _episodes(True, "paper_a_case2", 3, [1], {}, {}, "smc")
+    if policy is not None:
+        object.__setattr__(episodes, "teammates", policy)
+    episodes.reset(seed=0)
+    assert episodes._laws is not None
+    zeros = np.zeros((3, 1, 2))
+    for step in range(6):
+        before = copy.deepcopy(episodes.teammates)  # the state the step's law starts from
+        episodes.step(zeros)
+        if step == 2:
+            episodes.reset(mask=np.array([True, False, False]))  # a partial reset
+            continue
+        internals = {k: v.copy() for k, v in episodes.teammates.last_internals.items()}
+        before.act(episodes.view)  # the plain law on the same measurement
+        for name, value in before.last_internals.items():
+            np.testing.assert_array_equal(internals[name], value, err_msg=f"{name}, {step}")
+    assert np.abs(internals["surface"]).max() > 0.0
+
+
 @pytest.mark.parametrize(
     "teammates, options",
     [("lpsi_slip_estimated", {}), ("lpsi_slip_robust", {"estimated": True})],
