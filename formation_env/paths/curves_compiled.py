@@ -51,7 +51,8 @@ MAX_ITERATIONS = 100
 
 @numba.njit(cache=True)
 def wrap(angle):
-    """``base.wrap_angle`` of one angle: to (−π, π]."""
+    """``base.wrap_angle`` of one angle: to (−π, π]. (Not ``geometry_compiled.wrap``, which
+    also lifts a rounded −π: the paths' numpy queries do not, and this matches their bits.)"""
     return math.pi - ((math.pi - angle) % (2.0 * math.pi))
 
 
